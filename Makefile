@@ -1,0 +1,27 @@
+# Two commands for a fresh clone:   make demo   |   make test
+# Both create .venv and install the CPU build of torch first (pip finds torch==2.13.0 on
+# this machine's disk; an unpinned torch would pull a multi-GB CUDA build).
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+TORCH_SPEC ?= torch==2.13.0
+
+.PHONY: setup test demo clean
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q "$(TORCH_SPEC)"
+	$(PY) -m pip install -q -e '.[test,data]'
+	touch $@
+
+setup: $(VENV)/.installed
+
+test: setup
+	$(PY) -m pytest -q -n 2
+
+demo: setup
+	$(PY) -m rsfix.demo
+
+clean:
+	rm -rf $(VENV) demo-out

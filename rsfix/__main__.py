@@ -1,0 +1,3 @@
+from rsfix.cli.main import run
+
+run()
