@@ -1,0 +1,37 @@
+"""rsfix: remove rolling-shutter distortion from videos.
+
+Python API (frames are HxWx3 uint8 RGB numpy arrays, top-to-bottom scan)::
+
+    import rsfix
+    model, info = rsfix.load_model("weights/rsfix-sunet-synth.safetensors")  # or an official pre_net_G.pth
+    predictor = rsfix.SUNetPredictor(model, device="auto")
+    out = predictor.correct(frame0, frame1)   # out.image: HxWx3 uint8, the GS frame at frame1's first scanline
+    out.flow_prev, out.flow_cur                # HxWx2 float32 undistortion flows (x, y) in pixels
+
+Heavy modules load on first use, so ``import rsfix`` stays cheap.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+from rsfix._version import __version__
+
+__all__ = ["__version__", "load_model", "SUNetPredictor", "FlowCorrector", "FlowMethodConfig", "correct_frames", "Correction", "Scan"]
+
+_LAZY = {
+    "load_model": "rsfix.predictor",
+    "SUNetPredictor": "rsfix.predictor",
+    "FlowCorrector": "rsfix.flowmethod",
+    "FlowMethodConfig": "rsfix.flowmethod",
+    "correct_frames": "rsfix.pipeline.stream",
+    "Correction": "rsfix.pipeline.types",
+    "Scan": "rsfix.pipeline.scan",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'rsfix' has no attribute {name!r}")

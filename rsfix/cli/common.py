@@ -1,7 +1,8 @@
 """Helpers every rsfix command shares: one-line errors on stderr and exit codes."""
 from __future__ import annotations
 
-from typing import NoReturn
+import functools
+from typing import Any, Callable, NoReturn, TypeVar
 
 import typer
 
@@ -22,3 +23,25 @@ def fail(message: str, code: int = EXIT_FAILURE) -> NoReturn:
     """Print ``rsfix: error: <message>`` on stderr and exit with ``code``."""
     typer.echo(f"rsfix: error: {message}", err=True)
     raise typer.Exit(code)
+
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def cli_errors(func: F) -> F:
+    """Decorate a command: UserError -> one stderr line + its exit code; Ctrl-C -> exit 130.
+
+    Applied per command (not only in the console-script wrapper) so that typer's test
+    runner and ``python -m rsfix`` behave exactly like the installed ``rsfix``.
+    """
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return func(*args, **kwargs)
+        except UserError as e:
+            fail(str(e), e.code)
+        except KeyboardInterrupt:
+            fail("interrupted", EXIT_INTERRUPTED)
+
+    return wrapper  # type: ignore[return-value]
