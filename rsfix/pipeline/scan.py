@@ -7,9 +7,14 @@ flow fields produced in the transformed frame are mapped back by ``flow_from_top
 from __future__ import annotations
 
 from enum import Enum
+from typing import TYPE_CHECKING, Union
 
 import numpy as np
-import torch
+
+if TYPE_CHECKING:  # torch is only needed by callers that pass tensors
+    import torch
+
+Frame = Union[np.ndarray, "torch.Tensor"]
 
 
 class Scan(str, Enum):
@@ -21,21 +26,21 @@ class Scan(str, Enum):
     right_to_left = "right-to-left"
 
 
-def _axes(x: np.ndarray | torch.Tensor) -> tuple[int, int]:
+def _axes(x: Frame) -> tuple[int, int]:
     # numpy frames are HxW(xC); tensors are [..., H, W].
     return (0, 1) if isinstance(x, np.ndarray) else (x.dim() - 2, x.dim() - 1)
 
 
-def _flip(x: np.ndarray | torch.Tensor, axis: int) -> np.ndarray | torch.Tensor:
-    return np.flip(x, axis) if isinstance(x, np.ndarray) else torch.flip(x, (axis,))
+def _flip(x: Frame, axis: int) -> Frame:
+    return np.flip(x, axis) if isinstance(x, np.ndarray) else x.flip(axis)
 
 
-def _transpose(x: np.ndarray | torch.Tensor) -> np.ndarray | torch.Tensor:
+def _transpose(x: Frame) -> Frame:
     h, w = _axes(x)
     return np.swapaxes(x, h, w) if isinstance(x, np.ndarray) else x.transpose(h, w)
 
 
-def to_top_to_bottom(x: np.ndarray | torch.Tensor, scan: Scan) -> np.ndarray | torch.Tensor:
+def to_top_to_bottom(x: Frame, scan: Scan) -> Frame:
     """Re-orient a frame so that its readout runs top to bottom."""
     h, _ = _axes(x)
     scan = Scan(scan)
@@ -48,7 +53,7 @@ def to_top_to_bottom(x: np.ndarray | torch.Tensor, scan: Scan) -> np.ndarray | t
     return _flip(_transpose(x), h)  # right_to_left: last column first
 
 
-def from_top_to_bottom(x: np.ndarray | torch.Tensor, scan: Scan) -> np.ndarray | torch.Tensor:
+def from_top_to_bottom(x: Frame, scan: Scan) -> Frame:
     """Inverse of :func:`to_top_to_bottom`."""
     h, _ = _axes(x)
     scan = Scan(scan)

@@ -1,0 +1,186 @@
+"""One correction job: a frame source, a corrector and a sink, with overlapping I/O and stats.
+
+Decoding runs in a background thread a few frames ahead (``prefetch``) and encoding in another
+(``BackgroundWriter``), so the corrector in the calling thread rarely waits for I/O. Each stage
+measures its own busy time, so the summary can show where the time went.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from rsfix.pipeline.flowviz import flow_scale, flow_to_rgb
+from rsfix.pipeline.scan import Scan
+from rsfix.pipeline.stream import correct_frames
+from rsfix.pipeline.types import Correction, Corrector
+from rsfix.video.threads import BackgroundWriter, prefetch
+
+
+class FrameSink(Protocol):
+    def write(self, frame: np.ndarray) -> None: ...
+    def close(self) -> None: ...
+    def abort(self) -> None: ...
+
+
+@dataclass
+class StageTimes:
+    """Busy seconds of each stage (they overlap, so they may sum to more than the wall time)."""
+
+    decode: float = 0.0
+    compute: float = 0.0
+    encode: float = 0.0
+    wall: float = 0.0
+
+
+@dataclass
+class JobStats:
+    frames: int = 0
+    times: StageTimes = field(default_factory=StageTimes)
+    flow_scale: float | None = None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def fps(self) -> float:
+        return self.frames / self.times.wall if self.times.wall > 0 else 0.0
+
+
+def _timed_iter(it: Iterable[np.ndarray], times: StageTimes) -> Iterator[np.ndarray]:
+    """Yield from ``it`` adding the time spent producing each item to ``times.decode``."""
+    iterator = iter(it)
+    while True:
+        t = time.perf_counter()
+        try:
+            item = next(iterator)
+        except StopIteration:
+            return
+        finally:
+            times.decode += time.perf_counter() - t
+        yield item
+
+
+class _TimedSink:
+    """Wrap a sink to add its write/close time to ``times.encode`` (runs in the writer thread)."""
+
+    def __init__(self, sink: FrameSink, times: StageTimes) -> None:
+        self.sink, self.times = sink, times
+
+    def write(self, frame: np.ndarray) -> None:
+        t = time.perf_counter()
+        self.sink.write(frame)
+        self.times.encode += time.perf_counter() - t
+
+    def close(self) -> None:
+        t = time.perf_counter()
+        self.sink.close()
+        self.times.encode += time.perf_counter() - t
+
+    def abort(self) -> None:
+        self.sink.abort()
+
+
+class FlowExporter:
+    """Write colour-coded (and optionally raw ``.npy``) undistortion flows of both frames.
+
+    Files: ``<name>_prev.png`` / ``<name>_cur.png`` (RGB, Middlebury wheel, one scale for the
+    whole run), ``<name>_prev.npy`` / ``<name>_cur.npy`` (HxWx2 float32, x then y, pixels) with
+    ``raw=True``, and ``flow.json`` stating the scale and conventions. Written into a temporary
+    folder next to ``directory`` and moved in place by :meth:`close`.
+    """
+
+    def __init__(self, directory: Path, raw: bool = False, scale: float | None = None) -> None:
+        import cv2  # noqa: F401  - fail early if OpenCV is missing
+
+        self.directory, self.raw, self.scale = directory, raw, scale
+        self._tmp = directory.with_name(f".{directory.name}.rsfix-part")
+        shutil.rmtree(self._tmp, ignore_errors=True)
+        self._tmp.mkdir(parents=True)
+        self.count = 0
+
+    def write(self, name: str, c: Correction) -> None:
+        import cv2
+
+        if c.flow_prev is None or c.flow_cur is None:
+            raise ValueError("this method produced no flows to save")
+        if self.scale is None:
+            self.scale = flow_scale([c.flow_prev, c.flow_cur])
+        for tag, flow in (("prev", c.flow_prev), ("cur", c.flow_cur)):
+            cv2.imwrite(str(self._tmp / f"{name}_{tag}.png"), flow_to_rgb(flow, self.scale)[..., ::-1])
+            if self.raw:
+                np.save(self._tmp / f"{name}_{tag}.npy", flow.astype(np.float32))
+        self.count += 1
+
+    def close(self, method: str) -> None:
+        legend = {
+            "colour_wheel": "Middlebury (flow_vis); hue = direction, saturation = magnitude / scale_px, darker = beyond scale",
+            "scale_px": self.scale,
+            "flows": "undistortion flows: RS pixel p of frame prev/cur goes to p + flow(p) in the corrected frame",
+            "channels": "x (along width), y (along height), pixels",
+            "method": method,
+            "frames": self.count,
+        }
+        (self._tmp / "flow.json").write_text(json.dumps(legend, indent=2))
+        if self.directory.exists():
+            shutil.rmtree(self.directory)
+        self._tmp.rename(self.directory)
+
+    def abort(self) -> None:
+        shutil.rmtree(self._tmp, ignore_errors=True)
+
+
+def run_job(
+    frames: Iterable[np.ndarray],
+    sink: FrameSink,
+    corrector: Corrector,
+    *,
+    names: Callable[[int], str] = lambda i: f"{i:06d}",
+    batch_size: int = 1,
+    scan: Scan = Scan.top_to_bottom,
+    flows: FlowExporter | None = None,
+    progress: Any = None,
+) -> JobStats:
+    """Correct every frame of ``frames`` into ``sink``; on any exception the sink and flow
+    export are aborted (nothing left under their final names) and the exception re-raised.
+
+    Args:
+        frames: HxWx3 uint8 RGB frames in sensor orientation.
+        names: output frame index -> file stem for flow files.
+        progress: an object with ``update(n)`` (e.g. tqdm), or None.
+    """
+    stats = JobStats()
+    times = stats.times
+    start = time.perf_counter()
+    writer = BackgroundWriter(_TimedSink(sink, times), depth=8)
+    try:
+        source = prefetch(_timed_iter(frames, times), depth=max(4, 2 * batch_size))
+        stream = correct_frames(source, corrector, batch_size=batch_size, scan=scan, want_flow=flows is not None)
+        while True:
+            t = time.perf_counter()
+            c = next(stream, None)
+            times.compute += time.perf_counter() - t
+            if c is None:
+                break
+            writer.write(c.image)
+            if flows is not None:
+                flows.write(names(stats.frames), c)
+            stats.frames += 1
+            if progress is not None:
+                progress.update(1)
+        writer.close()
+        if flows is not None:
+            flows.close(corrector.name)
+            stats.flow_scale = flows.scale
+    except BaseException:
+        writer.abort()
+        if flows is not None:
+            flows.abort()
+        raise
+    # Decode time was spent inside the compute loop's waits; report compute net of it.
+    times.wall = time.perf_counter() - start
+    return stats

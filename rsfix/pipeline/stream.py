@@ -1,0 +1,93 @@
+"""The sliding two-frame window: a stream of RS frames in, a stream of corrected frames out.
+
+Frame convention: output frame i (i >= 1) is the global-shutter image at the first-scanline
+time of input frame i, computed from the pair (i-1, i). Frame 0 has no predecessor; it is
+computed from the time-reversed pair (1, 0) with both frames flipped upside down, which is
+again a valid top-to-bottom RS pair (reversing time reverses the scan direction). Its
+result is the global-shutter image at the time of frame 0's *last* scanline (for a full
+readout, 1/H of a frame before frame 1's first scanline). Every output frame is
+undistorted; frame 0 alone sits up to one readout later than its nominal time.
+"""
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from rsfix.pipeline.scan import Scan, flow_from_top_to_bottom, from_top_to_bottom, to_top_to_bottom
+from rsfix.pipeline.types import Correction, Corrector
+
+
+class SequenceTooShortError(ValueError):
+    """A sequence with fewer than two frames cannot be corrected (no pair to look at)."""
+
+
+@dataclass
+class _Job:
+    index: int  # output frame index
+    prev: np.ndarray  # top-to-bottom frames as the corrector sees them
+    cur: np.ndarray
+    reversed: bool  # frame 0's time-reversed, upside-down pair
+
+
+def _jobs(frames: Iterable[np.ndarray], scan: Scan) -> Iterator[_Job]:
+    it = iter(frames)
+    first = next(it, None)
+    second = next(it, None)
+    if first is None or second is None:
+        raise SequenceTooShortError("need at least two frames to correct rolling shutter (got %d)" % (0 if first is None else 1))
+    f0, f1 = to_top_to_bottom(first, scan), to_top_to_bottom(second, scan)
+    yield _Job(0, np.ascontiguousarray(f1[::-1]), np.ascontiguousarray(f0[::-1]), reversed=True)
+    yield _Job(1, f0, f1, reversed=False)
+    prev, i = f1, 2
+    for frame in it:
+        cur = to_top_to_bottom(frame, scan)
+        yield _Job(i, prev, cur, reversed=False)
+        prev, i = cur, i + 1
+
+
+def _undo(job: _Job, c: Correction, scan: Scan) -> Correction:
+    """Map a correction back from the corrector's frame to the input's orientation."""
+    image, fp, fc = c.image, c.flow_prev, c.flow_cur
+    if job.reversed:
+        # Undo the vertical flip; the pair was (frame 1, frame 0), so swap the flows back.
+        image = image[::-1]
+        fp, fc = fc, fp
+        fp = None if fp is None else fp[::-1] * np.array([1.0, -1.0], dtype=np.float32)
+        fc = None if fc is None else fc[::-1] * np.array([1.0, -1.0], dtype=np.float32)
+    image = np.ascontiguousarray(from_top_to_bottom(image, scan))
+    fp = None if fp is None else flow_from_top_to_bottom(np.ascontiguousarray(fp), scan)
+    fc = None if fc is None else flow_from_top_to_bottom(np.ascontiguousarray(fc), scan)
+    return Correction(image=image, flow_prev=fp, flow_cur=fc)
+
+
+def correct_frames(
+    frames: Iterable[np.ndarray],
+    corrector: Corrector,
+    *,
+    batch_size: int = 1,
+    scan: Scan = Scan.top_to_bottom,
+    want_flow: bool = False,
+) -> Iterator[Correction]:
+    """Correct a stream of HxWx3 uint8 RGB frames, yielding one Correction per input frame, in order.
+
+    Reads ahead only ``batch_size`` frames, so memory is flat in the video length.
+    Raises SequenceTooShortError for fewer than two frames.
+    """
+    if batch_size < 1:
+        raise ValueError(f"batch size must be >= 1, got {batch_size}")
+    batch: list[_Job] = []
+    for job in _jobs(frames, Scan(scan)):
+        batch.append(job)
+        if len(batch) == batch_size:
+            yield from _run(batch, corrector, Scan(scan), want_flow)
+            batch = []
+    if batch:
+        yield from _run(batch, corrector, Scan(scan), want_flow)
+
+
+def _run(batch: list[_Job], corrector: Corrector, scan: Scan, want_flow: bool) -> Iterator[Correction]:
+    out = corrector.correct_batch([j.prev for j in batch], [j.cur for j in batch], want_flow=want_flow)
+    for job, c in zip(batch, out):
+        yield _undo(job, c, scan)

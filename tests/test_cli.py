@@ -1,0 +1,264 @@
+"""`rsfix correct` / `rsfix frames` end to end: real clips, pipelines, metadata and every bad input."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from fractions import Fraction
+from pathlib import Path
+
+import av
+import numpy as np
+import pytest
+import torch
+from typer.testing import CliRunner
+
+from media import make_clip, truncate
+from rsfix.cli.main import app
+from rsfix.video import probe
+
+runner = CliRunner()
+RSFIX = [sys.executable, "-m", "rsfix"]
+ENV = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+
+
+def invoke(*args: str) -> "CliRunner.invoke":
+    return runner.invoke(app, list(args))
+
+
+def decode(path: Path) -> tuple[list[np.ndarray], Fraction, bool]:
+    with av.open(str(path)) as c:
+        v = c.streams.video[0]
+        fps = v.average_rate or v.guessed_rate
+        has_audio = bool(c.streams.audio)
+        frames = [f.to_ndarray(format="rgb24") for f in c.decode(video=0)]
+    return frames, Fraction(fps), has_audio
+
+
+def one_error_line(r) -> str:
+    assert r.exit_code != 0
+    assert "Traceback" not in r.output
+    lines = [line for line in r.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("rsfix: error:"), r.stderr
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def clips(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    d = tmp_path_factory.mktemp("clips")
+    return {
+        "audio": make_clip(d / "audio.mp4", size="96x64", frames=12, audio=True, source="mandelbrot"),
+        "silent": make_clip(d / "silent.mp4", size="96x64", frames=8),
+        "rotated": make_clip(d / "rotated.mp4", size="96x64", frames=6, rotation=90),
+        "one": make_clip(d / "one.mp4", size="96x64", frames=1),
+        "odd": make_clip(d / "odd.mkv", size="95x63", frames=5, pix_fmt="yuv444p"),
+        "long": make_clip(d / "long.mkv", size="96x64", frames=30, source="mandelbrot"),
+    }
+
+
+def test_correct_keeps_frames_fps_audio_and_size(clips: dict[str, Path], tmp_path: Path) -> None:
+    out = tmp_path / "out.mp4"
+    r = invoke("correct", str(clips["audio"]), "-o", str(out), "--method", "flow", "--json")
+    assert r.exit_code == 0, r.output
+    summary = json.loads(r.stdout)
+    assert summary["frames"] == 12 and summary["method"] == "flow"
+    assert set(summary["busy_seconds"]) == {"decode", "compute", "encode"}
+    src, src_fps, _ = decode(clips["audio"])
+    frames, fps, has_audio = decode(out)
+    assert len(frames) == 12 and fps == Fraction(30000, 1001) == src_fps
+    assert has_audio
+    assert frames[0].shape == src[0].shape
+    # The input is never touched; no temporary files are left next to the output.
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.mp4"]
+
+
+def test_silent_source_and_rotation_metadata(clips: dict[str, Path], tmp_path: Path) -> None:
+    out = tmp_path / "silent.mkv"
+    assert invoke("correct", str(clips["silent"]), "-o", str(out), "--method", "flow", "-q").exit_code == 0
+    frames, _, has_audio = decode(out)
+    assert len(frames) == 8 and not has_audio
+    rot = tmp_path / "rot.mp4"
+    assert invoke("correct", str(clips["rotated"]), "-o", str(rot), "--method", "flow", "-q").exit_code == 0
+    info = probe(rot)
+    assert info.rotation == probe(clips["rotated"]).rotation != 0
+    # Frames stay in sensor orientation (rolling shutter follows sensor rows): 96 wide, 64 high.
+    assert (info.width, info.height) == (96, 64)
+
+
+def test_odd_size_is_preserved_with_a_444_encoder(clips: dict[str, Path], tmp_path: Path) -> None:
+    out = tmp_path / "odd.mkv"
+    r = invoke("correct", str(clips["odd"]), "-o", str(out), "--method", "flow", "--pix-fmt", "yuv444p", "-q")
+    assert r.exit_code == 0, r.output
+    frames, _, _ = decode(out)
+    assert frames[0].shape == (63, 95, 3) and len(frames) == 5
+
+
+def test_stdin_to_stdout_pipeline(clips: dict[str, Path], tmp_path: Path) -> None:
+    data = clips["audio"].read_bytes()
+    p = subprocess.run([*RSFIX, "correct", "-", "-o", "-", "--method", "flow", "-q"], input=data, capture_output=True, env=ENV, timeout=120)
+    assert p.returncode == 0, p.stderr.decode()
+    piped = tmp_path / "piped.mkv"
+    piped.write_bytes(p.stdout)
+    frames, fps, has_audio = decode(piped)
+    assert len(frames) == 12 and fps == Fraction(30000, 1001) and has_audio
+
+
+def test_closed_stdout_ends_quietly(clips: dict[str, Path]) -> None:
+    cmd = [*RSFIX, "correct", str(clips["audio"]), "-o", "-", "--method", "flow", "-q"]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV)
+    assert p.stdout is not None
+    p.stdout.read(100)
+    p.stdout.close()
+    _, err = p.communicate(timeout=120)
+    assert b"Traceback" not in err and err.strip() == b""
+
+
+def test_json_goes_to_stderr_when_stdout_carries_video(clips: dict[str, Path]) -> None:
+    p = subprocess.run([*RSFIX, "correct", str(clips["silent"]), "-o", "-", "--method", "flow", "--json"], capture_output=True, env=ENV, timeout=120)
+    assert p.returncode == 0
+    assert json.loads(p.stderr)["frames"] == 8
+    assert p.stdout[:4] == b"\x1a\x45\xdf\xa3"  # Matroska magic
+
+
+def test_image_folder_round_trip_with_flows(tmp_path: Path) -> None:
+    import cv2
+
+    src = tmp_path / "seq"
+    src.mkdir()
+    rng = np.random.default_rng(0)
+    base = cv2.resize(rng.random((12, 16, 3)).astype(np.float32), (64, 48)) * 255
+    for i in (1, 2, 10):  # natural order: 1, 2, 10
+        cv2.imwrite(str(src / f"f{i}.png"), np.roll(base, i, axis=1).astype(np.uint8))
+    out = tmp_path / "fixed"
+    r = invoke("frames", str(src), "-o", str(out), "--method", "flow", "--save-flow", "--raw-flow", "-q")
+    assert r.exit_code == 0, r.output
+    assert sorted(os.listdir(out)) == ["f1.png", "f10.png", "f2.png"]
+    flow_dir = Path(str(out) + ".flow")
+    legend = json.loads((flow_dir / "flow.json").read_text())
+    assert legend["scale_px"] > 0 and legend["frames"] == 3
+    raw = np.load(flow_dir / "f10_cur.npy")
+    assert raw.shape == (48, 64, 2) and raw.dtype == np.float32
+    # The content shifts right by 8 px between f2 and f10, the flow sees it.
+    assert cv2.imread(str(flow_dir / "f10_prev.png")).shape == (48, 64, 3)
+
+
+def test_many_inputs_and_shards(clips: dict[str, Path], tmp_path: Path) -> None:
+    a, b = str(clips["silent"]), str(clips["audio"])
+    outs = []
+    for i in range(2):
+        out = tmp_path / f"shard{i}"
+        r = invoke("correct", a, b, "-o", str(out), "--shard", f"{i}/2", "--method", "flow", "-q")
+        assert r.exit_code == 0, r.output
+        outs.append(sorted(os.listdir(out)))
+    # Each input is done by exactly one shard.
+    assert sorted(outs[0] + outs[1]) == ["audio.mp4", "silent.mp4"] and all(len(o) == 1 for o in outs)
+
+
+def test_sunet_with_official_weights_and_frame_count(clips: dict[str, Path], official_weights_path: Path, tmp_path: Path) -> None:
+    out = tmp_path / "sunet.mp4"
+    r = invoke("correct", str(clips["silent"]), "-o", str(out), "--method", "sunet", "--weights", str(official_weights_path), "--json", "--device", "cpu")
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["method"] == "sunet"
+    assert len(decode(out)[0]) == 8
+
+
+def test_scan_direction_runs_and_keeps_size(clips: dict[str, Path], tmp_path: Path) -> None:
+    for scan in ("bottom-to-top", "left-to-right", "right-to-left"):
+        out = tmp_path / f"{scan}.mkv"
+        assert invoke("correct", str(clips["silent"]), "-o", str(out), "--method", "flow", "--scan", scan, "-q").exit_code == 0
+        frames, _, _ = decode(out)
+        assert frames[0].shape == (64, 96, 3) and len(frames) == 8
+
+
+# ------------------------------------------------------------------------- bad input
+
+
+def test_missing_path(tmp_path: Path) -> None:
+    assert "no such file" in one_error_line(invoke("correct", str(tmp_path / "nope.mp4"), "-o", str(tmp_path / "o.mp4")))
+
+
+def test_folder_without_images(tmp_path: Path) -> None:
+    (tmp_path / "empty").mkdir()
+    assert "no images" in one_error_line(invoke("frames", str(tmp_path / "empty"), "-o", str(tmp_path / "o"), "--method", "flow"))
+
+
+def test_non_video_file(tmp_path: Path) -> None:
+    bad = tmp_path / "notes.mp4"
+    bad.write_text("not a video")
+    assert "not a video" in one_error_line(invoke("correct", str(bad), "-o", str(tmp_path / "o.mp4"), "--method", "flow"))
+    assert not (tmp_path / "o.mp4").exists()
+
+
+def test_truncated_video_says_how_far_it_read(clips: dict[str, Path], tmp_path: Path) -> None:
+    cut = truncate(clips["long"], tmp_path / "cut.mkv", 0.6)
+    out = tmp_path / "o.mkv"
+    r = invoke("correct", str(cut), "-o", str(out), "--method", "flow")
+    line = one_error_line(r)
+    assert "frame" in line and "nothing was written" in line
+    assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+    r = invoke("correct", str(cut), "-o", str(out), "--method", "flow", "--allow-truncated")
+    assert r.exit_code == 0 and out.exists()
+
+
+def test_one_frame_input(clips: dict[str, Path], tmp_path: Path) -> None:
+    assert "two frames" in one_error_line(invoke("correct", str(clips["one"]), "-o", str(tmp_path / "o.mp4"), "--method", "flow"))
+    assert not (tmp_path / "o.mp4").exists()
+
+
+def test_images_of_different_sizes_name_the_file(tmp_path: Path) -> None:
+    import cv2
+
+    src = tmp_path / "seq"
+    src.mkdir()
+    cv2.imwrite(str(src / "a.png"), np.zeros((32, 48, 3), np.uint8))
+    cv2.imwrite(str(src / "b.png"), np.zeros((30, 48, 3), np.uint8))
+    assert "b.png" in one_error_line(invoke("frames", str(src), "-o", str(tmp_path / "o"), "--method", "flow"))
+
+
+def test_existing_output_needs_force_and_input_is_refused_as_output(clips: dict[str, Path], tmp_path: Path) -> None:
+    out = tmp_path / "o.mp4"
+    out.write_bytes(b"keep me")
+    assert "--force" in one_error_line(invoke("correct", str(clips["silent"]), "-o", str(out), "--method", "flow"))
+    assert out.read_bytes() == b"keep me"
+    before = clips["silent"].read_bytes()
+    assert "INPUT" in one_error_line(invoke("correct", str(clips["silent"]), "-o", str(clips["silent"]), "--force", "--method", "flow"))
+    assert clips["silent"].read_bytes() == before
+
+
+def test_unwritable_output(clips: dict[str, Path], tmp_path: Path) -> None:
+    assert "does not exist" in one_error_line(invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "no" / "dir" / "o.mp4"), "--method", "flow"))
+
+
+def test_bad_weights_file(clips: dict[str, Path], tmp_path: Path) -> None:
+    bad = tmp_path / "w.pth"
+    torch.save({"fc.weight": torch.zeros(1)}, bad)
+    line = one_error_line(invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "o.mp4"), "--weights", str(bad)))
+    assert "not a SUNet checkpoint" in line
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="checks the error on machines without CUDA")
+def test_cuda_without_cuda(clips: dict[str, Path], official_weights_path: Path, tmp_path: Path) -> None:
+    line = one_error_line(invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "o.mp4"), "--weights", str(official_weights_path), "--device", "cuda"))
+    assert "cuda" in line.lower()
+
+
+@pytest.mark.parametrize("shard", ["3", "2/2", "a/b", "-1/3", "0/0"])
+def test_malformed_shard(clips: dict[str, Path], tmp_path: Path, shard: str) -> None:
+    assert "--shard" in one_error_line(invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "d"), "--shard", shard, "--method", "flow"))
+
+
+def test_bad_knobs_are_refused(clips: dict[str, Path], tmp_path: Path) -> None:
+    assert "readout" in one_error_line(invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "o.mp4"), "--method", "flow", "--readout", "1.5")).lower()
+    assert "batch-size" in one_error_line(invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "o.mp4"), "--method", "flow", "--batch-size", "zero"))
+
+
+def test_version_is_instant_and_help_has_panels() -> None:
+    p = subprocess.run([*RSFIX, "--version"], capture_output=True, text=True, env=ENV, timeout=30)
+    assert p.returncode == 0 and p.stdout.startswith("rsfix ")
+    # --version must not import torch (that is what makes it instant).
+    probe_cmd = "import sys, rsfix.cli.main; print('torch' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", probe_cmd], capture_output=True, text=True, env=ENV).stdout.strip() == "False"
+    r = invoke("correct", "--help")
+    for panel in ("Method", "Compute", "Encoding", "Output and reporting"):
+        assert panel in r.stdout

@@ -1,0 +1,115 @@
+"""The sliding two-frame window: frame convention, scan transforms, batching, streaming."""
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pytest
+
+from rsfix.pipeline.scan import Scan, flow_from_top_to_bottom, from_top_to_bottom, to_top_to_bottom
+from rsfix.pipeline.stream import SequenceTooShortError, correct_frames
+from rsfix.pipeline.types import Correction
+
+
+class Recorder:
+    """Returns ``cur`` as the 'correction' and records every pair it was given."""
+
+    name = "recorder"
+
+    def __init__(self) -> None:
+        self.pairs: list[tuple[np.ndarray, np.ndarray]] = []
+        self.batches: list[int] = []
+
+    def correct_batch(self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray], want_flow: bool = False) -> list[Correction]:
+        self.batches.append(len(prev))
+        self.pairs.extend(zip(prev, cur))
+        h, w = cur[0].shape[:2]
+        # A flow that points "down the scan" (+y) in the corrector's frame, and +x.
+        flow = np.zeros((h, w, 2), np.float32)
+        flow[..., 0], flow[..., 1] = 1.0, 2.0
+        return [Correction(image=c.copy(), flow_prev=flow, flow_cur=flow) for c in cur]
+
+
+def frames(n: int, h: int = 4, w: int = 6) -> list[np.ndarray]:
+    return [np.full((h, w, 3), i, np.uint8) + np.arange(h, dtype=np.uint8)[:, None, None] * 10 for i in range(n)]
+
+
+def test_one_output_per_input_and_frame_i_comes_from_pair_i_minus_1_i() -> None:
+    rec = Recorder()
+    src = frames(5)
+    out = list(correct_frames(src, rec))
+    assert len(out) == 5
+    for i in range(1, 5):
+        prev, cur = rec.pairs[i]
+        assert np.array_equal(prev, src[i - 1]) and np.array_equal(cur, src[i])
+        assert np.array_equal(out[i].image, src[i])
+
+
+def test_frame_0_uses_the_time_reversed_upside_down_pair() -> None:
+    rec = Recorder()
+    src = frames(3)
+    out = list(correct_frames(src, rec, want_flow=True))
+    prev, cur = rec.pairs[0]
+    assert np.array_equal(prev, src[1][::-1]) and np.array_equal(cur, src[0][::-1])
+    # Mapped back: the image is upright again, and the vertical flow component flips sign.
+    assert np.array_equal(out[0].image, src[0])
+    assert np.allclose(out[0].flow_cur[..., 1], -2.0) and np.allclose(out[0].flow_cur[..., 0], 1.0)
+
+
+def test_too_short_sequences_are_refused() -> None:
+    with pytest.raises(SequenceTooShortError, match="two frames"):
+        list(correct_frames(frames(1), Recorder()))
+    with pytest.raises(SequenceTooShortError):
+        list(correct_frames([], Recorder()))
+
+
+@pytest.mark.parametrize("batch", [1, 2, 3, 8])
+def test_batching_changes_nothing_but_the_batches(batch: int) -> None:
+    rec = Recorder()
+    out = list(correct_frames(frames(7), rec, batch_size=batch))
+    assert [o.image[0, 0, 0] for o in out] == list(range(7))
+    assert max(rec.batches) <= batch and sum(rec.batches) == 7
+
+
+def test_frames_are_streamed_not_collected() -> None:
+    pulled = []
+
+    def source():
+        for i, f in enumerate(frames(50)):
+            pulled.append(i)
+            yield f
+
+    it = correct_frames(source(), Recorder(), batch_size=2)
+    next(it)
+    assert len(pulled) <= 4  # only the first batch was read
+
+
+@pytest.mark.parametrize("scan", list(Scan))
+def test_scan_transforms_show_the_corrector_a_top_to_bottom_readout(scan: Scan) -> None:
+    rec = Recorder()
+    src = frames(3, h=4, w=6)
+    out = list(correct_frames(src, rec, scan=scan, want_flow=True))
+    # The corrector saw frames re-oriented to a top-to-bottom scan, and the output is back in place.
+    assert np.array_equal(rec.pairs[1][1], to_top_to_bottom(src[1], scan))
+    assert all(np.array_equal(o.image, s) for o, s in zip(out, src))
+    assert out[1].flow_cur.shape == (4, 6, 2)
+
+
+def test_flow_mapping_back_matches_a_moved_point() -> None:
+    # A point displaced by (dx, dy) in the original frame must read (dx, dy) after the round trip.
+    h, w = 5, 7
+    for scan in Scan:
+        orig = np.zeros((h, w, 2), np.float32)
+        orig[..., 0], orig[..., 1] = 3.0, -2.0
+        # Express that displacement in the re-oriented frame by moving a marker.
+        a = np.zeros((h, w), np.uint8)
+        b = np.zeros((h, w), np.uint8)
+        a[2, 2], b[0, 5] = 1, 1  # (x, y) = (2, 2) -> (5, 0): displacement (3, -2)
+        ta, tb = to_top_to_bottom(a, scan), to_top_to_bottom(b, scan)
+        (ya, xa), (yb, xb) = np.argwhere(ta)[0], np.argwhere(tb)[0]
+        t_flow = np.zeros(ta.shape + (2,), np.float32)
+        t_flow[..., 0], t_flow[..., 1] = xb - xa, yb - ya
+        back = flow_from_top_to_bottom(t_flow, scan)
+        assert back.shape == (h, w, 2)
+        assert np.allclose(back, orig), scan
+        assert np.array_equal(from_top_to_bottom(ta, scan), a)
