@@ -21,7 +21,9 @@ test: setup
 	$(PY) -m pytest -q -n 2
 
 demo: setup
-	$(PY) -m rsfix.demo
+	$(VENV)/bin/rsfix correct samples/rs_sample.mp4 -o demo-out/corrected.mp4 --force
+	$(PY) scripts/before_after.py samples/rs_sample.mp4 demo-out/corrected.mp4 \
+		--truth samples/gs_sample.mp4 -o demo-out/before_after.png
 
 clean:
 	rm -rf $(VENV) demo-out

@@ -1,0 +1,674 @@
+"""A physically exact rolling-shutter simulator: textured planes seen by a moving pinhole camera.
+
+Geometry (all arrays numpy; docs/data.md has the full description):
+
+- Camera: pinhole, focal ``f`` (default: image width), principal point at the image centre
+  ``((W - 1) / 2, (H - 1) / 2)``; pixel centres at integer coordinates, x right, y down,
+  z forward. Its pose at continuous time ``t`` (in frame periods) is a camera-to-world
+  rotation ``R(t) = exp([r(t)]x)`` and a centre ``C(t)``, with
+  ``r(t) = omega (t - t_ref) + alpha (t - t_ref)^2 / 2 + A (sin(2 pi f_j t + phi) - sin(2 pi f_j t_ref + phi))``
+  and ``C(t) = velocity (t - t_ref)``. The world frame is the camera at ``t_ref`` (the GS
+  target time of a pair, 1.0), so constant ``omega`` is a constant angular velocity.
+- Timing: row y of RS frame k is exposed at ``t = k + gamma * y / H``; a GS image at time t
+  has every pixel at t. ``gs_f`` of frame k is at t = k, ``gs_m`` at t = k + gamma / 2.
+- Rendering casts, for every pixel, the ray of its own exposure time, intersects every plane
+  analytically, keeps the nearest hit that passes the plane's alpha test and samples the
+  plane's texture bilinearly (cv2.remap, whose weights are quantised to 1/32 texel). No
+  frame interpolation, no iteration.
+- Ground truth: a pixel's surface point X is projected into the GS target camera; it is
+  visible there when the target ray through that projection hits the same plane first (a ray
+  meets a plane once, so "same plane" means "same point": an exact depth test).
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+import cv2
+import numpy as np
+
+from rsfix.data.textures import TEXTURE_SETS, sample_texture
+
+MOTIONS = ("smooth", "vibration", "mixed", "rotation")
+SCENES = ("planes", "plane")
+
+# Depth ranges (scene units; the GS target camera sits at the origin looking along +z).
+_BG_DEPTH = (8.0, 16.0)
+_FG_NEAR = 2.0
+# Rays whose direction makes a grazing angle with a plane (|cos| below this) miss it.
+_GRAZING = 1e-4
+
+
+@dataclass
+class Motion:
+    """Camera motion over continuous time t (frame periods), see the module docstring.
+
+    omega: rotation-vector rate, rad per frame period (x, y, z camera axes at t_ref).
+    velocity: camera-centre velocity, scene units per frame period (world = camera at t_ref).
+    alpha: angular acceleration, rad per frame period^2.
+    jitter_amp: amplitude of the sinusoidal rotation jitter on each axis, rad.
+    jitter_freq: jitter frequency, cycles per frame period (> 1 wobbles within a frame).
+    jitter_phase: jitter phase per axis, rad.
+    """
+
+    omega: tuple[float, float, float]
+    velocity: tuple[float, float, float]
+    alpha: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    jitter_amp: float = 0.0
+    jitter_freq: float = 0.0
+    jitter_phase: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass
+class SynthConfig:
+    """Simulator settings; every range is sampled per sequence from the seed.
+
+    width, height: image size in pixels. gamma: readout time / frame period, a float or a
+    (lo, hi) range sampled uniformly. motion: preset ("smooth", "vibration", "mixed",
+    "rotation") used when no explicit Motion is given. scene: "planes" (background + 0 to
+    ``max_foreground`` foreground planes) or "plane" (one fronto-parallel plane).
+    textures: texture set ("train", "val", "procedural", "all"; see rsfix.data.textures).
+    max_rotation_deg: bound of |omega| on each axis, degrees per frame period.
+    max_translation: bound of |velocity| on x and y (z: half of it), scene units per frame
+    period; foreground planes are at depth >= 2, so 0.06 moves them by up to 3 % of the width
+    per frame and the background (depth 8-16) by under 0.75 %.
+    jitter_amp_deg, jitter_freq: ranges of the vibration preset's jitter (degrees; cycles
+    per frame period). max_foreground: most foreground planes. focal: focal length in pixels
+    (None: the image width).
+    """
+
+    width: int = 640
+    height: int = 480
+    gamma: float | tuple[float, float] = 1.0
+    motion: str = "mixed"
+    scene: str = "planes"
+    textures: str = "train"
+    max_rotation_deg: float = 5.0
+    max_translation: float = 0.06
+    jitter_amp_deg: tuple[float, float] = (0.1, 0.6)
+    jitter_freq: tuple[float, float] = (0.5, 4.0)
+    max_foreground: int = 3
+    focal: float | None = None
+
+
+@dataclass
+class Plane:
+    """A textured plane ``normal . X = offset`` (world frame).
+
+    ``origin`` is the point on the plane at the texture centre, ``e1``/``e2`` the in-plane
+    unit axes along texture columns/rows, ``texel`` the size of one texel in scene units,
+    ``texture`` [h, w, 3] float32 RGB in [0, 1] (mirrored beyond its border, so the plane is
+    infinite). ``shape`` is None (opaque everywhere) or the alpha shape in plane coordinates
+    (a, b) = ((X - origin) . e1, (X - origin) . e2): ("ellipse", ra, rb) or
+    ("polygon", angles [n], radii [n]) for a star polygon around the origin.
+    """
+
+    normal: np.ndarray
+    offset: float
+    origin: np.ndarray
+    e1: np.ndarray
+    e2: np.ndarray
+    texel: float
+    texture: np.ndarray
+    shape: tuple[Any, ...] | None = None
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class Camera:
+    """Intrinsics, motion and timing of the simulated camera (see the module docstring)."""
+
+    width: int
+    height: int
+    focal: float
+    motion: Motion
+    gamma: float
+    t_ref: float
+    rays: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        # Camera-frame ray directions K^-1 (x, y, 1) of every pixel centre, [H, W, 3] float32;
+        # computed once because every view of the camera casts the same pixel grid.
+        ys, xs = np.mgrid[0 : self.height, 0 : self.width].astype(np.float64)
+        kinv = np.linalg.inv(self.K)
+        self.rays = np.stack([xs, ys, np.ones_like(xs)], axis=-1).dot(kinv.T).astype(np.float32)
+
+    @property
+    def K(self) -> np.ndarray:
+        """[3, 3] float64 intrinsic matrix."""
+        return np.array(
+            [[self.focal, 0.0, (self.width - 1) / 2.0], [0.0, self.focal, (self.height - 1) / 2.0], [0.0, 0.0, 1.0]]
+        )
+
+
+# ----------------------------------------------------------------------------- poses
+
+
+def rotvec_to_matrix(r: np.ndarray) -> np.ndarray:
+    """Rodrigues' formula: rotation vectors [..., 3] (rad) -> rotation matrices [..., 3, 3] float64."""
+    r = np.asarray(r, dtype=np.float64)
+    theta = np.linalg.norm(r, axis=-1, keepdims=True)
+    k = r / np.where(theta > 1e-12, theta, 1.0)
+    kx, ky, kz = k[..., 0], k[..., 1], k[..., 2]
+    zero = np.zeros_like(kx)
+    cross = np.stack([zero, -kz, ky, kz, zero, -kx, -ky, kx, zero], axis=-1).reshape(*r.shape[:-1], 3, 3)
+    s = np.sin(theta)[..., None]
+    c = np.cos(theta)[..., None]
+    outer = k[..., :, None] * k[..., None, :]
+    return c * np.eye(3) + s * cross + (1.0 - c) * outer
+
+
+def rotate_inverse(r: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Apply the inverse of the rotations with rotation vectors r [..., 3] to vectors v [..., 3]
+    (Rodrigues' formula on vectors, no matrices: R^T v = v cos - (k x v) sin + k (k . v)(1 - cos))."""
+    theta = np.sqrt(r[..., 0] ** 2 + r[..., 1] ** 2 + r[..., 2] ** 2)
+    inv = 1.0 / np.where(theta > 1e-12, theta, 1.0)
+    kx, ky, kz = r[..., 0] * inv, r[..., 1] * inv, r[..., 2] * inv
+    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
+    c, s = np.cos(theta), np.sin(theta)
+    kv = (kx * vx + ky * vy + kz * vz) * (1.0 - c)
+    return np.stack(
+        [
+            vx * c - (ky * vz - kz * vy) * s + kx * kv,
+            vy * c - (kz * vx - kx * vz) * s + ky * kv,
+            vz * c - (kx * vy - ky * vx) * s + kz * kv,
+        ],
+        axis=-1,
+    )
+
+
+def rotation_vector(motion: Motion, t: np.ndarray, t_ref: float) -> np.ndarray:
+    """The camera-to-world rotation vector r(t) [..., 3] (rad) at times ``t`` [...]."""
+    t = np.asarray(t, dtype=np.float64)[..., None]
+    dt = t - t_ref
+    r = np.asarray(motion.omega) * dt + 0.5 * np.asarray(motion.alpha) * dt**2
+    if motion.jitter_amp != 0.0:
+        w = 2.0 * np.pi * motion.jitter_freq
+        phase = np.asarray(motion.jitter_phase)
+        r = r + motion.jitter_amp * (np.sin(w * t + phase) - np.sin(w * t_ref + phase))
+    return r
+
+
+def camera_centre(camera: Camera, t: np.ndarray) -> np.ndarray:
+    """Camera centres [..., 3] float64 (world) at times ``t`` [...]."""
+    return np.asarray(camera.motion.velocity) * (np.asarray(t, dtype=np.float64)[..., None] - camera.t_ref)
+
+
+def camera_pose(camera: Camera, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Camera-to-world rotations [..., 3, 3] and centres [..., 3] (float64) at times ``t`` [...]."""
+    return rotvec_to_matrix(rotation_vector(camera.motion, t, camera.t_ref)), camera_centre(camera, t)
+
+
+def row_times(camera: Camera, frame: int) -> np.ndarray:
+    """Exposure times [H] of the rows of RS frame ``frame``: ``frame + gamma * y / H``."""
+    return frame + camera.gamma * np.arange(camera.height, dtype=np.float64) / camera.height
+
+
+# ----------------------------------------------------------------------------- rays
+
+
+def rs_rays(camera: Camera, frame: int) -> tuple[np.ndarray, np.ndarray]:
+    """World ray origins [H, 1, 3] and directions [H, W, 3] (float32) of RS frame ``frame``, one pose per row."""
+    rot, centre = camera_pose(camera, row_times(camera, frame))
+    dirs = np.matmul(camera.rays, rot.transpose(0, 2, 1).astype(np.float32))
+    return centre[:, None, :].astype(np.float32), dirs
+
+
+def gs_rays(camera: Camera, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """World ray origins [1, 1, 3] and directions [H, W, 3] (float32) of a GS image at time ``t``."""
+    rot, centre = camera_pose(camera, np.asarray(t))
+    return centre[None, None, :].astype(np.float32), camera.rays @ rot.T.astype(np.float32)
+
+
+def _inside_shape(shape: tuple[Any, ...] | None, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Alpha test: bool array, True where plane coordinates (a, b) lie inside ``shape``."""
+    if shape is None:
+        return np.ones(a.shape, bool)
+    if shape[0] == "ellipse":
+        return (a / shape[1]) ** 2 + (b / shape[2]) ** 2 <= 1.0
+    # Star polygon: the boundary radius along the direction of (a, b) is where that ray
+    # crosses the edge between the two vertices whose angles bracket it.
+    angles, radii = shape[1], shape[2]
+    n = len(angles)
+    theta = np.mod(np.arctan2(b, a) - angles[0], 2.0 * np.pi) + angles[0]
+    k = np.clip(np.searchsorted(angles, theta, side="right") - 1, 0, n - 1)
+    vx, vy = radii * np.cos(angles), radii * np.sin(angles)
+    ax, ay, bx, by = vx[k], vy[k], vx[(k + 1) % n], vy[(k + 1) % n]
+    ux, uy = np.cos(theta), np.sin(theta)
+    edge_x, edge_y = bx - ax, by - ay
+    boundary = (ax * edge_y - ay * edge_x) / (ux * edge_y - uy * edge_x)
+    return a * a + b * b <= boundary * boundary
+
+
+def _shape_radius(shape: tuple[Any, ...]) -> float:
+    """Radius of a circle around the plane origin that contains the alpha shape."""
+    return float(max(shape[1], shape[2])) if shape[0] == "ellipse" else float(np.max(shape[2]))
+
+
+@dataclass
+class Hits:
+    """Nearest opaque hits of a ray bundle: plane index [...] int (-1: none), ray parameter
+    s [...] (hit = origin + s * direction) and plane coordinates a, b [...] (float32)."""
+
+    plane: np.ndarray
+    s: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+
+
+def cast(planes: list[Plane], origins: np.ndarray, dirs: np.ndarray, coords: bool = True) -> Hits:
+    """Intersect rays (origins broadcastable to dirs [..., 3]) with the planes; nearest opaque hit wins.
+
+    ``coords=False`` skips the plane coordinates of the hits (``a``, ``b`` left zero) for
+    visibility tests, which only need the plane index.
+    """
+    frames = np.concatenate([np.stack([p.normal, p.e1, p.e2]) for p in planes]).astype(np.float32)  # [3P, 3]
+    # Components first ([3P, ...], contiguous) so each per-plane slice is a dense array.
+    d = np.tensordot(frames, dirs.astype(np.float32, copy=False), axes=([1], [-1]))
+    o = np.tensordot(frames, origins.astype(np.float32, copy=False), axes=([1], [-1]))
+    shape = dirs.shape[:-1]
+    best = np.full(shape, -1, np.int32)
+    s_best = np.full(shape, np.inf, np.float32)
+    a_best = np.zeros(shape, np.float32)
+    b_best = np.zeros(shape, np.float32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for i, p in enumerate(planes):
+            # Ray X = o + s d meets n . X = offset at s = (offset - n . o) / (n . d); rays parallel
+            # to the plane give inf/nan, which the comparisons below reject.
+            s = (np.float32(p.offset) - o[3 * i]) / d[3 * i]
+            hit = (s > 1e-6) & (s < s_best)
+            need_ab = coords or p.shape is not None
+            if need_ab:
+                a = (o[3 * i + 1] - np.float32(p.origin @ p.e1)) + s * d[3 * i + 1]
+                b = (o[3 * i + 2] - np.float32(p.origin @ p.e2)) + s * d[3 * i + 2]
+            if p.shape is not None:
+                # Alpha test only inside the shape's bounding circle (cheap reject first).
+                near = hit & (a * a + b * b <= np.float32(_shape_radius(p.shape) ** 2))
+                idx = np.nonzero(near)
+                hit = np.zeros_like(hit)
+                hit[idx] = _inside_shape(p.shape, a[idx], b[idx])
+            np.copyto(best, np.int32(i), where=hit)
+            np.copyto(s_best, s, where=hit)
+            if coords:
+                np.copyto(a_best, a, where=hit)
+                np.copyto(b_best, b, where=hit)
+    return Hits(best, s_best, a_best, b_best)
+
+
+def shade(planes: list[Plane], hits: Hits) -> np.ndarray:
+    """Texture colours of the hits, [..., 3] float32 RGB in [0, 1] (0 where nothing was hit)."""
+    out = np.zeros(hits.plane.shape + (3,), np.float32)
+    for i, p in enumerate(planes):
+        sel = hits.plane == i
+        n = int(sel.sum())
+        if n == 0:
+            continue
+        th, tw = p.texture.shape[:2]
+        # cv2.remap wants 2-D maps under 32767 on a side: lay the samples out in rows of 1024.
+        rows = -(-n // 1024)
+        mu = np.zeros(rows * 1024, np.float32)
+        mv = np.zeros(rows * 1024, np.float32)
+        mu[:n] = hits.a[sel] / np.float32(p.texel) + np.float32((tw - 1) / 2.0)
+        mv[:n] = hits.b[sel] / np.float32(p.texel) + np.float32((th - 1) / 2.0)
+        col = cv2.remap(
+            p.texture, mu.reshape(rows, 1024), mv.reshape(rows, 1024), cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101
+        )
+        out[sel] = col.reshape(-1, 3)[:n]
+    return out
+
+
+def hit_points(origins: np.ndarray, dirs: np.ndarray, hits: Hits) -> np.ndarray:
+    """World points [..., 3] float32 of the hits (NaN where nothing was hit)."""
+    s = np.where(hits.plane >= 0, hits.s, np.float32(np.nan))
+    return origins + s[..., None] * dirs
+
+
+def project(camera: Camera, t: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Project world points [..., 3] into the camera posed at times ``t`` (scalar or [...]).
+
+    Returns pixel coordinates [..., 2] (x, y) and camera-frame depth z [...].
+    """
+    t = np.asarray(t, dtype=np.float64)
+    rel = points - camera_centre(camera, t)
+    if t.ndim == 0:
+        # One pose: camera-frame point = R^T (X - C), a row-vector product with R.
+        local = rel @ rotvec_to_matrix(rotation_vector(camera.motion, t, camera.t_ref))
+    else:
+        local = rotate_inverse(rotation_vector(camera.motion, t, camera.t_ref), rel)
+    z = local[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = camera.focal * local[..., 0] / z + (camera.width - 1) / 2.0
+        y = camera.focal * local[..., 1] / z + (camera.height - 1) / 2.0
+    return np.stack([x, y], axis=-1), z
+
+
+def visible_from(camera: Camera, planes: list[Plane], t: np.ndarray, points: np.ndarray, plane_idx: np.ndarray) -> np.ndarray:
+    """True where points [..., 3] on planes ``plane_idx`` [...] are the nearest opaque hit of
+    the ray from the camera centre at time ``t`` (scalar or [...]) through them (exact occlusion test)."""
+    centre = camera_centre(camera, np.asarray(t)).astype(np.float32)
+    dirs = np.nan_to_num(points - centre, nan=0.0)
+    hits = cast(planes, centre, dirs, coords=False)
+    return (hits.plane == plane_idx) & (plane_idx >= 0)
+
+
+def _in_image(camera: Camera, xy: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """True where projections [..., 2] with depth z [...] fall inside the image: within the
+    pixels' footprint [-0.5, W - 0.5] x [-0.5, H - 0.5] (pixel centres are integers)."""
+    x, y = xy[..., 0], xy[..., 1]
+    with np.errstate(invalid="ignore"):
+        return (z > 0) & (x >= -0.5) & (x <= camera.width - 0.5) & (y >= -0.5) & (y <= camera.height - 0.5)
+
+
+def rs_project(camera: Camera, frame: int, points: np.ndarray, iterations: int = 12) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where RS frame ``frame`` images world points [..., 3]: the (continuous) row y* whose
+    exposure time ``frame + gamma * y* / H`` projects the point onto row y*.
+
+    With g(r) the row a point projects to under the exact pose of integer row r, integer
+    fixed-point steps r <- round(g(r)) find the row next to the solution (g contracts: the
+    image moves far less than H pixels per readout); y* then solves the line through g(r) and
+    g(r +- 1), exact up to the change of the motion within one row time (under 0.01 px even
+    for strong 3-4 cycles-per-frame jitter; ~1e-4 px for smooth motion).
+
+    Returns pixel coordinates [..., 2] (x*, y*), the exposure times [...] and ``ok`` [...]
+    (row search converged and the point is in front of the camera).
+    """
+    shape = points.shape[:-1]
+    h = camera.height
+    rot, centre = camera_pose(camera, row_times(camera, frame))
+    rot, centre = rot.astype(np.float32), centre.astype(np.float32)
+    finite = np.isfinite(points.reshape(-1, 3)).all(axis=1)
+    pts = np.nan_to_num(points.reshape(-1, 3).astype(np.float32))
+    cx, cy, f = (camera.width - 1) / 2.0, (h - 1) / 2.0, camera.focal
+
+    def at_row(r: np.ndarray, sel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        # Camera-frame point R_r^T (X - C_r) for each point's own row r.
+        local = np.einsum("nj,nji->ni", pts[sel] - centre[r], rot[r])
+        z = local[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return f * local[:, 0] / z + cx, f * local[:, 1] / z + cy, z
+
+    everything = np.arange(len(pts))
+    mid = project(camera, np.asarray(frame + 0.5 * camera.gamma), pts)[0][:, 1]
+    r = np.clip(np.rint(np.nan_to_num(mid)), 0, h - 1).astype(np.int64)
+    active = everything
+    for _ in range(iterations):
+        _, y, _ = at_row(r[active], active)
+        new_r = np.clip(np.rint(np.nan_to_num(y)), 0, h - 1).astype(np.int64)
+        moved = new_r != r[active]
+        r[active] = new_r
+        active = active[moved]
+        if active.size == 0:
+            break
+    converged = np.ones(len(pts), bool)
+    converged[active] = False  # cycling rows: contraction failed (absurdly fast motion)
+    x0, y0, z0 = at_row(r, everything)
+    step = np.where(np.nan_to_num(y0) >= r, 1, -1)
+    step = np.where((r + step < 0) | (r + step > h - 1), -step, step)
+    x1, y1, _ = at_row(r + step, everything)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slope = (y1 - y0) / step
+        frac = (y0 - r) / (1.0 - slope)
+        ys = r + frac
+        xs = x0 + (x1 - x0) * frac / step
+    t = frame + camera.gamma * ys.astype(np.float64) / h
+    ok = converged & finite & (z0 > 0) & np.isfinite(ys)
+    xy = np.stack([xs, ys], axis=-1).astype(np.float64)
+    return xy.reshape(*shape, 2), t.reshape(shape), ok.reshape(shape)
+
+
+# ----------------------------------------------------------------------------- scenes and motion
+
+
+def _tilted_frame(rng: np.random.Generator, max_tilt_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A unit normal tilted from +z by up to ``max_tilt_deg`` and in-plane axes e1 (~x), e2 (~y),
+    rotated in-plane by up to +-17 degrees."""
+    tilt = np.deg2rad(rng.uniform(0.0, max_tilt_deg))
+    azimuth = rng.uniform(0.0, 2.0 * np.pi)
+    rot = rotvec_to_matrix(tilt * np.array([np.cos(azimuth), np.sin(azimuth), 0.0]))
+    spin = rotvec_to_matrix(np.array([0.0, 0.0, rng.uniform(-0.3, 0.3)]))
+    frame = rot @ spin
+    return frame[:, 2], frame[:, 0], frame[:, 1]
+
+
+def _plane(
+    rng: np.random.Generator, cfg: SynthConfig, focal: float, origin: np.ndarray, max_tilt_deg: float, extent_px: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, int, int]:
+    """Plane frame and texture size for a plane through ``origin`` covering ``extent_px`` (w, h) image pixels."""
+    normal, e1, e2 = _tilted_frame(rng, max_tilt_deg)
+    # One texel spans 1.0-1.5 pixels at the origin's depth: textures are magnified, not aliased.
+    texel = rng.uniform(1.0, 1.5) * origin[2] / focal
+    tw = int(np.ceil(extent_px[0] * origin[2] / focal / texel)) + 8
+    th = int(np.ceil(extent_px[1] * origin[2] / focal / texel)) + 8
+    return normal, e1, e2, texel, tw, th
+
+
+def sample_scene(rng: np.random.Generator, cfg: SynthConfig, focal: float) -> list[Plane]:
+    """The planes of a scene in the world frame (camera at t_ref looking along +z).
+
+    Background: depth 8-16, tilted up to 20 degrees (0 for scene="plane"), opaque, textured
+    over 1.3x the view. Foreground ("planes" only): 0..max_foreground planes at depth
+    2..0.6 x background, tilted up to 30 degrees, centred anywhere in the view, alpha-shaped
+    as ellipses or star polygons 10-35 % of the width across.
+    """
+    w, h = cfg.width, cfg.height
+    z_bg = rng.uniform(*_BG_DEPTH)
+    flat = cfg.scene == "plane"
+    origin = np.array([0.0, 0.0, z_bg])
+    normal, e1, e2, texel, tw, th = _plane(rng, cfg, focal, origin, 0.0 if flat else 20.0, (1.3 * w, 1.3 * h))
+    if flat:
+        normal, e1, e2 = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+    tex, info = sample_texture(rng, cfg.textures, th, tw)
+    planes = [Plane(normal, float(normal @ origin), origin, e1, e2, texel, tex, None, info)]
+    if flat:
+        return planes
+    kinv = np.linalg.inv(np.array([[focal, 0.0, (w - 1) / 2.0], [0.0, focal, (h - 1) / 2.0], [0.0, 0.0, 1.0]]))
+    for _ in range(int(rng.integers(0, cfg.max_foreground + 1))):
+        z = rng.uniform(_FG_NEAR, 0.6 * z_bg)
+        centre_px = np.array([rng.uniform(-0.1, 1.1) * w, rng.uniform(-0.1, 1.1) * h, 1.0])
+        origin = z * (kinv @ centre_px)
+        radius_px = rng.uniform(0.05, 0.175) * w
+        normal, e1, e2, texel, tw, th = _plane(rng, cfg, focal, origin, 30.0, (2.2 * radius_px, 2.2 * radius_px))
+        radius = radius_px * z / focal
+        if rng.random() < 0.5:
+            shape: tuple[Any, ...] = ("ellipse", radius, radius * rng.uniform(0.5, 1.0))
+        else:
+            n = int(rng.integers(3, 9))
+            angles = 2.0 * np.pi * (np.arange(n) + rng.uniform(-0.3, 0.3, n)) / n + rng.uniform(0.0, 2.0 * np.pi)
+            angles = np.sort(angles)
+            shape = ("polygon", angles, radius * rng.uniform(0.5, 1.0, n))
+        tex, info = sample_texture(rng, cfg.textures, th, tw)
+        planes.append(Plane(normal, float(normal @ origin), origin, e1, e2, texel, tex, shape, info))
+    return planes
+
+
+def sample_motion(rng: np.random.Generator, cfg: SynthConfig, kind: str) -> tuple[str, Motion]:
+    """Draw a Motion of preset ``kind``; returns the concrete preset ("mixed" picks one) and the Motion.
+
+    smooth: omega per axis U(-m, m) with m = max_rotation_deg; half the time an angular
+    acceleration U(-0.1 m, 0.1 m) per axis; velocity U(-v, v) on x, y and U(-v/2, v/2) on z,
+    v = max_translation. vibration: smooth + jitter of amplitude U(jitter_amp_deg) and
+    frequency U(jitter_freq) with random phases. rotation: omega only. mixed: smooth 45 %,
+    vibration 45 %, rotation 10 %.
+    """
+    if kind == "mixed":
+        kind = str(rng.choice(["smooth", "vibration", "rotation"], p=[0.45, 0.45, 0.1]))
+    m = np.deg2rad(cfg.max_rotation_deg)
+    omega = tuple(float(x) for x in rng.uniform(-m, m, 3))
+    if kind == "rotation":
+        return kind, Motion(omega=omega, velocity=(0.0, 0.0, 0.0))  # type: ignore[arg-type]
+    v = cfg.max_translation
+    velocity = tuple(float(x) for x in rng.uniform(-1.0, 1.0, 3) * np.array([v, v, v / 2]))
+    alpha = tuple(float(x) for x in rng.uniform(-0.1 * m, 0.1 * m, 3)) if rng.random() < 0.5 else (0.0, 0.0, 0.0)
+    motion = Motion(omega=omega, velocity=velocity, alpha=alpha)  # type: ignore[arg-type]
+    if kind == "vibration":
+        motion.jitter_amp = float(np.deg2rad(rng.uniform(*cfg.jitter_amp_deg)))
+        motion.jitter_freq = float(rng.uniform(*cfg.jitter_freq))
+        motion.jitter_phase = tuple(float(x) for x in rng.uniform(0.0, 2.0 * np.pi, 3))  # type: ignore[assignment]
+    return kind, motion
+
+
+def check_config(cfg: SynthConfig) -> None:
+    """Raise ValueError with a one-line message if ``cfg`` is unusable."""
+    if cfg.width < 8 or cfg.height < 8:
+        raise ValueError(f"image size must be at least 8x8, got {cfg.width}x{cfg.height}")
+    if cfg.motion not in MOTIONS:
+        raise ValueError(f"unknown motion {cfg.motion!r}; choose one of {', '.join(MOTIONS)}")
+    if cfg.scene not in SCENES:
+        raise ValueError(f"unknown scene {cfg.scene!r}; choose one of {', '.join(SCENES)}")
+    if cfg.textures not in TEXTURE_SETS:
+        raise ValueError(f"unknown texture set {cfg.textures!r}; choose one of {', '.join(TEXTURE_SETS)}")
+    lo, hi = _gamma_range(cfg.gamma)
+    if not (0.0 <= lo <= hi <= 2.0):
+        raise ValueError(f"gamma must lie in [0, 2] (readout time / frame period), got {cfg.gamma}")
+    if cfg.max_foreground < 0 or cfg.max_rotation_deg < 0 or cfg.max_translation < 0:
+        raise ValueError("max_foreground, max_rotation_deg and max_translation must be >= 0")
+
+
+def _gamma_range(gamma: float | tuple[float, float]) -> tuple[float, float]:
+    if isinstance(gamma, (tuple, list)):
+        return float(gamma[0]), float(gamma[1])
+    return float(gamma), float(gamma)
+
+
+def _setup(seed: int, cfg: SynthConfig, motion: Motion | None, t_ref: float) -> tuple[Camera, list[Plane], dict[str, Any]]:
+    """Camera, scene and meta of a seed. Separate random streams for gamma, motion and scene,
+    so passing an explicit Motion keeps the seed's scene."""
+    check_config(cfg)
+    root = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x5EED])
+    g_rng, m_rng, s_rng = (np.random.default_rng(s) for s in root.spawn(3))
+    lo, hi = _gamma_range(cfg.gamma)
+    gamma = float(g_rng.uniform(lo, hi)) if hi > lo else lo
+    if motion is None:
+        kind, motion = sample_motion(m_rng, cfg, cfg.motion)
+    else:
+        kind = "custom"
+    focal = float(cfg.focal) if cfg.focal else float(cfg.width)
+    planes = sample_scene(s_rng, cfg, focal)
+    camera = Camera(cfg.width, cfg.height, focal, motion, gamma, t_ref)
+    meta = {
+        "seed": int(seed),
+        "gamma": gamma,
+        "motion_kind": kind,
+        "motion": {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(motion).items()},
+        "focal": focal,
+        "scene": cfg.scene,
+        "textures": [p.info for p in planes],
+    }
+    return camera, planes, meta
+
+
+# ----------------------------------------------------------------------------- rendering
+
+
+@dataclass
+class View:
+    """A rendered view: image [H, W, 3] float32, hits, world points [H, W, 3] and pixel times [H, 1]."""
+
+    image: np.ndarray
+    hits: Hits
+    points: np.ndarray
+    times: np.ndarray
+
+
+def render_rs(camera: Camera, planes: list[Plane], frame: int) -> View:
+    """RS frame ``frame``: every row y cast at its own time ``frame + gamma * y / H``."""
+    origins, dirs = rs_rays(camera, frame)
+    hits = cast(planes, origins, dirs)
+    return View(shade(planes, hits), hits, hit_points(origins, dirs, hits), row_times(camera, frame)[:, None])
+
+
+def render_gs(camera: Camera, planes: list[Plane], t: float, points: bool = True) -> View:
+    """GS image at time ``t``: all pixels cast from the pose at t (``points=False``: skip the
+    world points, for images that need no ground truth; ``View.points`` is then empty)."""
+    origins, dirs = gs_rays(camera, t)
+    hits = cast(planes, origins, dirs)
+    times = np.full((camera.height, 1), float(t))
+    pts = hit_points(origins, dirs, hits) if points else np.empty((0, 3), np.float32)
+    return View(shade(planes, hits), hits, pts, times)
+
+
+def undistortion_flow(camera: Camera, planes: list[Plane], view: View, t_target: float) -> tuple[np.ndarray, np.ndarray]:
+    """Flow [H, W, 2] (x, y) from each pixel of ``view`` to where its surface point appears in
+    the GS image at ``t_target``, and validity [H, W] (point inside that image and not occluded)."""
+    h, w = camera.height, camera.width
+    xy, z = project(camera, t_target, view.points)
+    ys, xs = np.mgrid[0:h, 0:w].astype(np.float64)
+    flow = xy - np.stack([xs, ys], axis=-1)
+    valid = _in_image(camera, xy, z) & visible_from(camera, planes, t_target, view.points, view.hits.plane)
+    return np.where(valid[..., None], flow, 0.0).astype(np.float32), valid
+
+
+def recoverable_mask(camera: Camera, planes: list[Plane], target: View, frame: int) -> np.ndarray:
+    """[H, W] bool: the GS target pixel's surface point is seen by RS frame ``frame``
+    (projects inside that frame at its own row time and is not occluded there)."""
+    xy, t, ok = rs_project(camera, frame, target.points)
+    return ok & _in_image(camera, xy, np.ones(t.shape)) & visible_from(camera, planes, t, target.points, target.hits.plane)
+
+
+def render_pair(seed: int, cfg: SynthConfig, motion: Motion | None = None) -> dict[str, Any]:
+    """Render an RS pair with its GS targets and exact ground truth, deterministic from ``seed``.
+
+    The world frame is the camera at t = 1 (the GS target). Returns
+    ``rs`` [2, H, W, 3] float32 RGB in [0, 1] (frames 0 and 1), ``gs_f`` [H, W, 3] (GS at t = 1,
+    first scanline of frame 1), ``gs_m`` [H, W, 3] (t = 1 + gamma / 2), ``gs_f0`` [H, W, 3]
+    (t = 0), ``mask`` [H, W] bool (gs_f pixel seen by RS frame 1, like Carla-RS's masks),
+    ``flow`` [2, H, W, 2] float32 (x, y) RS frame t -> gs_f, ``flow_valid`` [2, H, W] bool and
+    ``meta`` (seed, gamma, motion_kind, motion as plain lists, focal, scene, textures).
+    """
+    camera, planes, meta = _setup(seed, cfg, motion, t_ref=1.0)
+    rs = [render_rs(camera, planes, k) for k in (0, 1)]
+    gs_f = render_gs(camera, planes, 1.0)
+    flows = [undistortion_flow(camera, planes, v, 1.0) for v in rs]
+    return {
+        "rs": np.stack([v.image for v in rs]),
+        "gs_f": gs_f.image,
+        "gs_m": render_gs(camera, planes, 1.0 + 0.5 * camera.gamma, points=False).image,
+        "gs_f0": render_gs(camera, planes, 0.0, points=False).image,
+        "mask": recoverable_mask(camera, planes, gs_f, 1),
+        "flow": np.stack([f for f, _ in flows]),
+        "flow_valid": np.stack([v for _, v in flows]),
+        "meta": meta,
+    }
+
+
+def render_sequence(seed: int, cfg: SynthConfig, n_frames: int, motion: Motion | None = None, flows: bool = False) -> dict[str, Any]:
+    """Render ``n_frames`` consecutive RS frames with their GS frames, deterministic from ``seed``.
+
+    The world frame is the camera at the middle of the sequence. Returns ``rs``, ``gs_f``
+    (t = k), ``gs_m`` (t = k + gamma / 2), each [N, H, W, 3] float32 RGB in [0, 1], ``mask``
+    [N, H, W] bool (gs_f of frame k seen by RS frame k: the mask of pair (k-1, k)) and ``meta``.
+    With ``flows``: ``flow`` [N, 2, H, W, 2] and ``flow_valid`` [N, 2, H, W], entry k holding
+    the flows of RS frames k-1 and k to gs_f of frame k (entry 0 is all invalid).
+    """
+    if n_frames < 1:
+        raise ValueError(f"n_frames must be >= 1, got {n_frames}")
+    camera, planes, meta = _setup(seed, cfg, motion, t_ref=(n_frames - 1) / 2.0)
+    h, w = cfg.height, cfg.width
+    out: dict[str, Any] = {k: [] for k in ("rs", "gs_f", "gs_m", "mask")}
+    flow = np.zeros((n_frames, 2, h, w, 2), np.float32)
+    valid = np.zeros((n_frames, 2, h, w), bool)
+    prev: View | None = None
+    for k in range(n_frames):
+        rs = render_rs(camera, planes, k)
+        gs_f = render_gs(camera, planes, float(k))
+        out["rs"].append(rs.image)
+        out["gs_f"].append(gs_f.image)
+        out["gs_m"].append(render_gs(camera, planes, k + 0.5 * camera.gamma, points=False).image)
+        out["mask"].append(recoverable_mask(camera, planes, gs_f, k))
+        if flows and prev is not None:
+            for j, v in enumerate((prev, rs)):
+                flow[k, j], valid[k, j] = undistortion_flow(camera, planes, v, float(k))
+        prev = rs
+    result: dict[str, Any] = {k: np.stack(v) for k, v in out.items()}
+    if flows:
+        result["flow"], result["flow_valid"] = flow, valid
+    meta["n_frames"] = n_frames
+    result["meta"] = meta
+    return result
+
+
+def sample_seed(seed: int, index: int) -> int:
+    """The simulator seed of item ``index`` (sample or sequence) of a run seeded ``seed``
+    (well mixed, 31 bits, so nearby seeds and indices give unrelated scenes)."""
+    return int(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, int(index)]).generate_state(1)[0] & 0x7FFFFFFF)
