@@ -1,0 +1,4 @@
+"""The classical rolling-shutter correction that needs no weights: DIS flow + constant-velocity warping."""
+from rsfix.flowmethod.correct import FlowCorrector, FlowMethodConfig, correct_pair_flow, correct_pair_flow_float
+
+__all__ = ["FlowCorrector", "FlowMethodConfig", "correct_pair_flow", "correct_pair_flow_float"]

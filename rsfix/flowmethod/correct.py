@@ -1,0 +1,370 @@
+"""Classical two-frame rolling-shutter correction: DIS optical flow + constant-velocity warping.
+
+No learned weights. For a pair of top-to-bottom RS frames (prev = frame 0, cur = frame 1):
+
+1. dense optical flow both ways with OpenCV DIS (F01: frame 0 -> 1, F10: frame 1 -> 0);
+2. every pixel moves at constant image velocity between its two capture times, which gives
+   the forward displacement D_k of each frame to the target time tau (see ``timing``);
+3. each frame is backward-warped to tau with ``cv2.remap`` through the inverse of D_k, found
+   by fixed-point iteration (D_k is smooth, so a few iterations converge);
+4. the two warped frames are fused with weights 1 / (|tau - capture time| + eps), dropping
+   pixels whose flows fail a forward-backward check (occlusions, bad matches) or fall outside
+   the frame; where both frames fail the check the unchecked blend is kept, and scene that
+   lies outside both frames' views is inpainted (cv2.inpaint, Navier-Stokes).
+
+docs/flow-method.md has the measurements behind each choice.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Sequence
+
+import cv2
+import numpy as np
+
+from rsfix.flowmethod.timing import check_readout, displacement_to_target, target_time
+from rsfix.pipeline.types import Correction
+
+PRESETS = {
+    "ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST,
+    "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
+    "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM,
+}
+INVERT_ITERS = 2
+WORK_SCALE = 2  # geometry runs on a grid this many times coarser than the frames
+INPAINT_RADIUS = 3
+MIN_SIZE = 8  # smaller frames carry too little texture for any flow
+DIS_MIN_SIDE = 32  # see _dis_flow
+TIME_EPS = 0.05  # frame periods; keeps the weight of a frame captured exactly at tau finite
+
+
+@dataclass(frozen=True)
+class FlowMethodConfig:
+    """Knobs of the flow method.
+
+    Attributes:
+        readout: gamma, the readout time as a fraction of the frame period, in [0, 1];
+            0 means a global shutter (the method then returns ``cur`` unchanged).
+        target: ``first`` (first scanline of ``cur``, SUNet's target) or ``middle``.
+        preset: DIS preset, ``ultrafast`` | ``fast`` | ``medium``.
+        patch_stride: DIS patch stride in pixels (None: the preset's own; OpenCV's fast uses
+            4). 3 with ``fast`` measured +2.2 dB for +30 % flow time (docs/flow-method.md).
+        consistency_px: forward-backward flow error (pixels) above which a pixel is treated
+            as occluded or mismatched and left to the other frame.
+    """
+
+    readout: float = 1.0
+    target: str = "first"
+    preset: str = "fast"
+    patch_stride: int | None = 3
+    consistency_px: float = 1.0
+
+    def __post_init__(self) -> None:
+        check_readout(self.readout)
+        target_time(self.target, self.readout)
+        if self.preset not in PRESETS:
+            raise ValueError(f"unknown DIS preset {self.preset!r}; choose one of: {', '.join(PRESETS)}")
+        if self.patch_stride is not None and (not isinstance(self.patch_stride, int) or self.patch_stride < 1):
+            raise ValueError(f"patch_stride must be a positive integer or None, got {self.patch_stride!r}")
+        if not self.consistency_px > 0:
+            raise ValueError(f"consistency_px must be > 0, got {self.consistency_px!r}")
+
+
+@dataclass
+class Timings:
+    """Milliseconds spent per stage of the last call (flow both ways, warp, fuse)."""
+
+    flow_ms: float = 0.0
+    warp_ms: float = 0.0
+    fuse_ms: float = 0.0
+
+
+def make_dis(preset: str, patch_stride: int | None = None) -> cv2.DISOpticalFlow:
+    """A DIS optical-flow estimator at one of ``PRESETS``, optionally with another patch stride."""
+    if preset not in PRESETS:
+        raise ValueError(f"unknown DIS preset {preset!r}; choose one of: {', '.join(PRESETS)}")
+    dis = cv2.DISOpticalFlow_create(PRESETS[preset])
+    if patch_stride is not None:
+        # DIS requires stride <= patch size; clamp so that any preset accepts any stride.
+        dis.setPatchStride(min(patch_stride, dis.getPatchSize()))
+    return dis
+
+
+def _gray_pair(prev: np.ndarray, cur: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two HxWx3 uint8 RGB frames -> HxW uint8 single-channel images for DIS (same mapping for both).
+
+    DIS sees one channel. Plain luma is blind to isoluminant colour edges (e.g. orange/blue
+    stripes), so the frames are projected on their principal colour axis instead (about luma
+    for natural images) and stretched to the full 8-bit range.
+    """
+    sample = np.concatenate([prev[::8, ::8].reshape(-1, 3), cur[::8, ::8].reshape(-1, 3)]).astype(np.float32)
+    cov = np.cov(sample, rowvar=False)
+    axis = np.linalg.eigh(cov)[1][:, -1]
+    axis = axis if axis.sum() >= 0 else -axis  # keep bright as bright
+    proj = sample @ axis
+    lo, hi = float(proj.min()), float(proj.max())
+    scale = 255.0 / max(hi - lo, 1e-6)
+    m = (axis * scale).reshape(1, 3).astype(np.float32)
+    # cv2.transform: out = m . rgb + offset, saturated to uint8.
+    mat = np.concatenate([m, np.array([[-lo * scale]], np.float32)], axis=1)
+    return cv2.transform(prev, mat), cv2.transform(cur, mat)
+
+
+def _dis_flow(dis: cv2.DISOpticalFlow, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """HxWx2 float32 flow (x, y) from HxW uint8 image a to b.
+
+    OpenCV's DIS (ultrafast and fast presets, 4.x/5.x) crashes the process on frames less
+    than 32 rows high and wider than about 80 columns, so such frames are padded (border
+    replicated) to 32 x 32 first and the flow is cropped back.
+    """
+    h, w = a.shape
+    ph, pw = max(0, DIS_MIN_SIDE - h), max(0, DIS_MIN_SIDE - w)
+    if ph == 0 and pw == 0:
+        return dis.calc(a, b, None)
+    a, b = (cv2.copyMakeBorder(x, 0, ph, 0, pw, cv2.BORDER_REPLICATE) for x in (a, b))
+    return np.ascontiguousarray(dis.calc(a, b, None)[:h, :w])
+
+
+def _grid(h: int, w: int) -> np.ndarray:
+    """HxWx2 float32 pixel coordinates (x, y)."""
+    xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+    return np.stack([xs, ys], axis=-1)
+
+
+def _sample(field_: np.ndarray, coords: np.ndarray) -> np.ndarray:
+    """Bilinearly sample an HxWxC float32 array at HxWx2 float32 absolute coordinates (x, y).
+
+    Out-of-frame coordinates take the nearest border value.
+    """
+    return cv2.remap(field_, coords, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+
+def _norm(v: np.ndarray) -> np.ndarray:
+    """HxW float32 length of the first two channels of an HxWxC array."""
+    return cv2.magnitude(np.ascontiguousarray(v[..., 0]), np.ascontiguousarray(v[..., 1]))
+
+
+def invert_displacement(disp: np.ndarray, grid: np.ndarray, iters: int = INVERT_ITERS) -> tuple[np.ndarray, np.ndarray]:
+    """Backward map of a forward displacement by fixed-point iteration.
+
+    Solves m(x) + D(m(x)) = x for the source position m(x) of every target pixel x by
+    iterating m <- x - D(m), which converges where D changes by less than one pixel per
+    pixel (true of RS displacements away from depth edges: their row-to-row change is about
+    the image speed / H, so one or two iterations suffice).
+
+    Args:
+        disp: HxWx2 float32 forward displacement D (x, y) in pixels.
+        grid: HxWx2 float32 pixel coordinates from :func:`_grid`.
+        iters: fixed-point iterations after the first guess m = x - D(x).
+
+    Returns:
+        m: HxWx2 float32 source coordinates, and the HxW float32 residual |m + D(m) - x|
+        in pixels (large at folds and holes, where no single source pixel lands on x).
+    """
+    m = grid - disp
+    for _ in range(iters):
+        m = grid - _sample(disp, m)
+    return m, _norm(m + _sample(disp, m) - grid)
+
+
+def fb_error(f_ab: np.ndarray, f_ba: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """Forward-backward error |F_ab(p) + F_ba(p + F_ab(p))| [H, W] float32 in pixels."""
+    back = _sample(f_ba, grid + f_ab)
+    return _norm(f_ab + back)
+
+
+def _inside(coords: np.ndarray, h: int, w: int) -> np.ndarray:
+    """HxW bool: coordinates that fall within the frame."""
+    x, y = coords[..., 0], coords[..., 1]
+    return (x >= 0) & (x <= w - 1) & (y >= 0) & (y <= h - 1)
+
+
+def _resize_flow(flow: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """Resize an HxWx2 displacement field (pixels) to ``size`` = (w, h), rescaling its values.
+
+    cv2.resize aligns pixel centres, under which a displacement scales by the size ratio
+    of its own axis (odd sizes give slightly different x and y ratios).
+    """
+    h, w = flow.shape[:2]
+    out = cv2.resize(flow, size, interpolation=cv2.INTER_LINEAR)
+    return out * np.array([size[0] / w, size[1] / h], np.float32)
+
+
+def _backward_maps(
+    f01: np.ndarray, f10: np.ndarray, gamma: float, tau: float, consistency_px: float, frame_h: int
+) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
+    """Backward displacements, fusion weights and holes, on the grid of the flows.
+
+    Args:
+        f01, f10: hxwx2 float32 optical flows frame 0 -> 1 and 1 -> 0 in pixels of this grid.
+        gamma, tau: readout fraction and target time (frame periods).
+        consistency_px: forward-backward threshold in full-resolution pixels.
+        frame_h: height of the full frame (to convert the threshold).
+
+    Returns:
+        back: per frame, hxwx2 float32 backward displacement E (the target pixel x takes
+        its colour from x + E(x) in that frame); weight: per frame, hxw float32 fusion
+        weight (0 where that frame does not see x or its flow is inconsistent there); and
+        hxw uint8 holes, 1 where x lies outside both frames' views.
+    """
+    h, w = f01.shape[:2]
+    grid = _grid(h, w)
+    thresh = consistency_px * h / frame_h
+    back, weight, loose, inside_any = [], [], [], []
+    for k, (f_ab, f_ba) in enumerate(((f01, f10), (f10, f01))):
+        disp = displacement_to_target(f_ab, k, gamma, tau)
+        m, resid = invert_displacement(disp, grid)
+        inside = _inside(m, h, w)
+        ok = (_sample(fb_error(f_ab, f_ba, grid), m) < thresh) & (resid < 0.5 * h / frame_h) & inside
+        # A frame row captured close to tau needs little extrapolation: trust it more.
+        t_src = k + gamma * np.clip(m[..., 1], 0, h - 1) / h
+        wt = 1.0 / (np.abs(tau - t_src) + TIME_EPS)
+        back.append(m - grid)
+        weight.append(wt * ok)
+        loose.append(wt * inside + 1e-6)
+        inside_any.append(inside)
+    # Where neither frame passes the checks, blend the in-frame samples anyway: a slightly
+    # wrong colour is less visible than a hole.
+    none = (weight[0] + weight[1]) <= 0
+    weight = [np.where(none, lw, wt).astype(np.float32) for wt, lw in zip(weight, loose)]
+    holes = ~(inside_any[0] | inside_any[1])
+    return back, weight, holes.astype(np.uint8)
+
+
+def _correct(
+    prev: np.ndarray,
+    cur: np.ndarray,
+    cfg: FlowMethodConfig,
+    dis: cv2.DISOpticalFlow | None,
+    timings: Timings | None,
+    want_flow: bool,
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """Correct one pair.
+
+    The geometry (displacements, their inversion, consistency and weights) is computed on a
+    grid ``WORK_SCALE`` times coarser than the frames, which is 4x cheaper and loses little:
+    DIS itself estimates flow on a coarser grid and RS displacements are smooth. Only the
+    colour warps and the blend run at full resolution.
+
+    Args:
+        prev, cur: HxWx3 uint8 RGB RS frames (earlier, later), top-to-bottom scan.
+        cfg: method knobs.
+        dis: a reusable estimator from :func:`make_dis` (made from ``cfg`` if None; when
+            given, it overrides ``cfg.preset`` and ``cfg.patch_stride``).
+        timings: filled with per-stage milliseconds when given.
+        want_flow: also return the full-resolution undistortion flows (else None, None).
+
+    Returns:
+        image HxWx3 uint8 RGB at the target time, and the undistortion flows of prev and cur
+        (HxWx2 float32, pixel p goes to p + flow(p) in the result; None unless want_flow).
+    """
+    _check_frames(prev, cur)
+    h, w = cur.shape[:2]
+    gamma = check_readout(cfg.readout)
+    tau = target_time(cfg.target, gamma)
+    if gamma == 0.0:
+        # Global shutter: cur already is the frame at tau = 1; nothing moves.
+        image = cur.copy()
+        if not want_flow:
+            return image, None, None
+        return image, np.zeros((h, w, 2), np.float32), np.zeros((h, w, 2), np.float32)
+    dis = make_dis(cfg.preset, cfg.patch_stride) if dis is None else dis
+    t0 = time.perf_counter()
+    g0, g1 = _gray_pair(prev, cur)
+    f01, f10 = _dis_flow(dis, g0, g1), _dis_flow(dis, g1, g0)
+    t1 = time.perf_counter()
+
+    work = (max(1, round(w / WORK_SCALE)), max(1, round(h / WORK_SCALE)))
+    back, weight, holes = _backward_maps(_resize_flow(f01, work), _resize_flow(f10, work), gamma, tau, cfg.consistency_px, h)
+    grid = _grid(h, w)
+    warped = []
+    for frame, b in zip((prev, cur), back):
+        # uint8 RGBA: cv2.remap's 4-channel path is the fastest; rounding the interpolated
+        # colours to 8 bits costs far less than the method's own error.
+        rgba = cv2.cvtColor(frame, cv2.COLOR_RGB2RGBA)
+        warped.append(_sample(rgba, grid + _resize_flow(b, (w, h))))
+    t2 = time.perf_counter()
+
+    w0, w1 = (cv2.resize(wt, (w, h), interpolation=cv2.INTER_LINEAR) for wt in weight)
+    blended = cv2.blendLinear(warped[0], warped[1], w0, w1)  # (w0*a + w1*b) / (w0 + w1)
+    image = cv2.cvtColor(blended, cv2.COLOR_RGBA2RGB)
+    if holes.any():
+        # Scene neither frame saw (beyond the frame edges): Navier-Stokes inpainting beats
+        # stretching the border pixels (+1.3 dB unmasked PSNR at gamma 1, docs/flow-method.md).
+        holes = cv2.resize(holes, (w, h), interpolation=cv2.INTER_NEAREST)
+        image = cv2.inpaint(image, holes, INPAINT_RADIUS, cv2.INPAINT_NS)
+    t3 = time.perf_counter()
+    if timings is not None:
+        timings.flow_ms, timings.warp_ms, timings.fuse_ms = (t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3
+    if not want_flow:
+        return image, None, None
+    return image, displacement_to_target(f01, 0, gamma, tau), displacement_to_target(f10, 1, gamma, tau)
+
+
+def correct_pair_flow_float(
+    prev: np.ndarray,
+    cur: np.ndarray,
+    cfg: FlowMethodConfig = FlowMethodConfig(),
+    dis: cv2.DISOpticalFlow | None = None,
+    timings: Timings | None = None,
+    want_flow: bool = True,
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """Correct one RS pair and return the image as float (for evaluation).
+
+    Args:
+        prev, cur: HxWx3 uint8 RGB RS frames (earlier, later), top-to-bottom scan.
+        cfg: method knobs.
+        dis: a reusable estimator from :func:`make_dis` (made from ``cfg`` if None).
+        timings: filled with per-stage milliseconds when given.
+        want_flow: also return the undistortion flows.
+
+    Returns:
+        image HxWx3 float32 RGB in [0, 1] at the target time (the uint8 result of
+        :func:`correct_pair_flow` divided by 255), flow_prev and flow_cur (HxWx2 float32
+        undistortion flows, or None unless ``want_flow``).
+    """
+    image, flow_prev, flow_cur = _correct(prev, cur, cfg, dis, timings, want_flow)
+    return image.astype(np.float32) * np.float32(1.0 / 255.0), flow_prev, flow_cur
+
+
+def correct_pair_flow(
+    prev: np.ndarray,
+    cur: np.ndarray,
+    cfg: FlowMethodConfig = FlowMethodConfig(),
+    dis: cv2.DISOpticalFlow | None = None,
+    want_flow: bool = True,
+) -> Correction:
+    """Correct one RS pair (HxWx3 uint8 RGB, top-to-bottom) -> Correction with a uint8 RGB image.
+
+    The flows (HxWx2 float32 undistortion flows of prev and cur) are None unless ``want_flow``.
+    """
+    image, flow_prev, flow_cur = _correct(prev, cur, cfg, dis, None, want_flow)
+    return Correction(image=image, flow_prev=flow_prev, flow_cur=flow_cur)
+
+
+class FlowCorrector:
+    """The flow method as a :class:`rsfix.pipeline.types.Corrector` (one DIS estimator reused)."""
+
+    name = "flow"
+
+    def __init__(self, cfg: FlowMethodConfig = FlowMethodConfig()) -> None:
+        self.cfg = cfg
+        self._dis = make_dis(cfg.preset, cfg.patch_stride)
+
+    def correct_batch(self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray], want_flow: bool = False) -> list[Correction]:
+        """Correct N pairs of HxWx3 uint8 RGB top-to-bottom frames; flows only if ``want_flow``."""
+        if len(prev) != len(cur):
+            raise ValueError(f"got {len(prev)} previous frames but {len(cur)} current frames")
+        return [correct_pair_flow(p, c, self.cfg, self._dis, want_flow) for p, c in zip(prev, cur)]
+
+
+def _check_frames(prev: np.ndarray, cur: np.ndarray) -> None:
+    """Raise ValueError unless prev and cur are HxWx3 uint8 arrays of one size (H, W >= 2)."""
+    for name, f in (("prev", prev), ("cur", cur)):
+        if not isinstance(f, np.ndarray) or f.ndim != 3 or f.shape[2] != 3 or f.dtype != np.uint8:
+            raise ValueError(f"{name} must be an HxWx3 uint8 RGB array, got {getattr(f, 'shape', None)} {getattr(f, 'dtype', type(f).__name__)}")
+    if prev.shape != cur.shape:
+        raise ValueError(f"prev {prev.shape} and cur {cur.shape} differ in size")
+    if min(cur.shape[:2]) < MIN_SIZE:
+        raise ValueError(f"frames of {cur.shape[1]}x{cur.shape[0]} are too small for optical flow (at least {MIN_SIZE}x{MIN_SIZE})")

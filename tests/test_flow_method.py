@@ -1,0 +1,142 @@
+"""The classical flow method (``--method flow``) on exact rolling-shutter renderings.
+
+Pairs come from ``rsfix.data.synth`` (training textures, 160x120): a textured plane seen by a
+camera rotating at constant velocity, rendered row by row at each row's capture time. The
+training set, not the validation one, so that these tests never look at evaluation data.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from skimage.metrics import peak_signal_noise_ratio
+
+from rsfix.data.synth import SynthConfig, render_pair
+from rsfix.flowmethod import FlowCorrector, FlowMethodConfig, correct_pair_flow, correct_pair_flow_float
+from rsfix.pipeline.types import Correction
+
+W, H = 160, 120
+
+
+def _u8(img: np.ndarray) -> np.ndarray:
+    return np.clip(img * 255.0 + 0.5, 0, 255).astype(np.uint8)
+
+
+def _psnr(gt: np.ndarray, img: np.ndarray) -> float:
+    return float(peak_signal_noise_ratio(gt, img, data_range=1.0))
+
+
+def _pair(seed: int, gamma: float = 1.0, width: int = W, height: int = H) -> dict:
+    return render_pair(seed, SynthConfig(width=width, height=height, gamma=gamma, motion="rotation", scene="plane", textures="train"))
+
+
+@pytest.fixture(scope="module")
+def rotation_pairs() -> list[dict]:
+    return [_pair(seed) for seed in (1, 2, 3)]
+
+
+def test_recovers_global_shutter_frame_that_identity_misses(rotation_pairs: list[dict]) -> None:
+    for pair in rotation_pairs:
+        prev, cur = _u8(pair["rs"][0]), _u8(pair["rs"][1])
+        out = correct_pair_flow(prev, cur)
+        method = _psnr(pair["gs_f"], out.image.astype(np.float32) / 255.0)
+        identity = _psnr(pair["gs_f"], cur.astype(np.float32) / 255.0)
+        assert method >= identity + 8.0, (method, identity)
+        assert method >= 28.0, method
+
+
+def test_zero_readout_is_a_global_shutter_no_op(rotation_pairs: list[dict]) -> None:
+    prev, cur = _u8(rotation_pairs[0]["rs"][0]), _u8(rotation_pairs[0]["rs"][1])
+    out = correct_pair_flow(prev, cur, FlowMethodConfig(readout=0.0))
+    np.testing.assert_array_equal(out.image, cur)
+    assert not out.flow_prev.any() and not out.flow_cur.any()
+    # The limit of a vanishing readout gives (almost) the same frame back through the full
+    # machinery: nothing moves, frame 1 is captured at the target time.
+    tiny, _, _ = correct_pair_flow_float(prev, cur, FlowMethodConfig(readout=1e-6))
+    assert _psnr(cur.astype(np.float32) / 255.0, tiny) > 40.0
+
+
+def test_matching_readout_beats_wrong_readout() -> None:
+    for seed in (4, 5):
+        pair = _pair(seed, gamma=0.5)
+        prev, cur = _u8(pair["rs"][0]), _u8(pair["rs"][1])
+        right, _, _ = correct_pair_flow_float(prev, cur, FlowMethodConfig(readout=0.5))
+        wrong, _, _ = correct_pair_flow_float(prev, cur, FlowMethodConfig(readout=1.0))
+        assert _psnr(pair["gs_f"], right) > _psnr(pair["gs_f"], wrong) + 3.0
+
+
+def test_target_selects_first_or_middle_scanline(rotation_pairs: list[dict]) -> None:
+    for pair in rotation_pairs:
+        prev, cur = _u8(pair["rs"][0]), _u8(pair["rs"][1])
+        first, _, _ = correct_pair_flow_float(prev, cur, FlowMethodConfig(target="first"))
+        middle, _, _ = correct_pair_flow_float(prev, cur, FlowMethodConfig(target="middle"))
+        assert _psnr(pair["gs_f"], first) > _psnr(pair["gs_m"], first) + 3.0
+        assert _psnr(pair["gs_m"], middle) > _psnr(pair["gs_f"], middle) + 3.0
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "words"),
+    [
+        ({"readout": -0.1}, "readout"),
+        ({"readout": 1.5}, "readout"),
+        ({"readout": float("nan")}, "readout"),
+        ({"target": "last"}, "target"),
+        ({"preset": "slow"}, "preset"),
+        ({"consistency_px": 0.0}, "consistency_px"),
+        ({"patch_stride": 0}, "patch_stride"),
+    ],
+)
+def test_bad_knobs_raise_clear_value_errors(kwargs: dict, words: str) -> None:
+    with pytest.raises(ValueError, match=words) as err:
+        FlowMethodConfig(**kwargs)
+    assert "\n" not in str(err.value)
+
+
+def test_output_contract_on_odd_sizes() -> None:
+    pair = _pair(7, width=161, height=119)
+    prev, cur = _u8(pair["rs"][0]), _u8(pair["rs"][1])
+    corrector = FlowCorrector(FlowMethodConfig())
+    assert corrector.name == "flow"
+    with_flow, without = corrector.correct_batch([prev, prev], [cur, cur], want_flow=True), corrector.correct_batch([prev], [cur])
+    assert len(with_flow) == 2 and len(without) == 1
+    for out in (*with_flow, *without):
+        assert isinstance(out, Correction)
+        assert out.image.shape == (119, 161, 3) and out.image.dtype == np.uint8
+    for out in with_flow:
+        for flow in (out.flow_prev, out.flow_cur):
+            assert flow.shape == (119, 161, 2) and flow.dtype == np.float32 and np.isfinite(flow).all()
+    assert without[0].flow_prev is None and without[0].flow_cur is None
+    np.testing.assert_array_equal(with_flow[0].image, without[0].image)  # deterministic
+    # Frame 1 moves to the first scanline of its own capture: its top row barely moves,
+    # frame 0 (a whole period earlier) moves much more.
+    f = with_flow[0]
+    assert np.abs(f.flow_cur[:3]).mean() < 0.2 * np.abs(f.flow_prev[:3]).mean()
+    assert _psnr(pair["gs_f"], f.image.astype(np.float32) / 255.0) > _psnr(pair["gs_f"], cur.astype(np.float32) / 255.0) + 5.0
+
+
+def test_rejects_wrong_frames() -> None:
+    cur = np.zeros((12, 16, 3), np.uint8)
+    with pytest.raises(ValueError, match="uint8"):
+        correct_pair_flow(cur.astype(np.float32), cur)
+    with pytest.raises(ValueError, match="differ"):
+        correct_pair_flow(np.zeros((12, 18, 3), np.uint8), cur)
+    with pytest.raises(ValueError, match="frames"):
+        FlowCorrector().correct_batch([cur], [cur, cur])
+
+
+def test_constant_velocity_displacement_matches_closed_form() -> None:
+    from rsfix.flowmethod.timing import displacement_to_target, target_time
+
+    h, w, u, gamma = 10, 4, 6.0, 0.5
+    ys = np.arange(h, dtype=np.float32)[:, None]
+    # Horizontal image motion of u px per frame period: rows of both frames are a whole
+    # period apart, so frame 0 row y (captured at gamma*y/H) moves u*(tau - gamma*y/H).
+    f01 = np.zeros((h, w, 2), np.float32)
+    f01[..., 0] = u
+    for target in ("first", "middle"):
+        tau = target_time(target, gamma)
+        d0 = displacement_to_target(f01, 0, gamma, tau)
+        d1 = displacement_to_target(-f01, 1, gamma, tau)
+        np.testing.assert_allclose(d0[..., 0], np.broadcast_to(u * (tau - gamma * ys / h), (h, w)), rtol=1e-6)
+        np.testing.assert_allclose(d1[..., 0], np.broadcast_to(u * (tau - 1 - gamma * ys / h), (h, w)), rtol=1e-6, atol=1e-6)
+        assert not d0[..., 1].any() and not d1[..., 1].any()
+    assert target_time("middle", gamma) == pytest.approx(1.25)
