@@ -45,7 +45,7 @@ def test_one_output_per_input_and_frame_i_comes_from_pair_i_minus_1_i() -> None:
         assert np.array_equal(out[i].image, src[i])
 
 
-def test_frame_0_uses_the_time_reversed_upside_down_pair() -> None:
+def test_frame_0_without_correct_first_uses_the_time_reversed_upside_down_pair() -> None:
     rec = Recorder()
     src = frames(3)
     out = list(correct_frames(src, rec, want_flow=True))
@@ -113,3 +113,44 @@ def test_flow_mapping_back_matches_a_moved_point() -> None:
         assert back.shape == (h, w, 2)
         assert np.allclose(back, orig), scan
         assert np.array_equal(from_top_to_bottom(ta, scan), a)
+
+
+class ExactFirst(Recorder):
+    """A corrector that can target the earlier frame of a pair itself (like the flow method)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.first_calls: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def correct_first(self, first: np.ndarray, second: np.ndarray, want_flow: bool = False) -> Correction:
+        self.first_calls.append((first, second))
+        return Correction(image=first.copy())
+
+
+def test_frame_0_uses_correct_first_when_the_corrector_has_it() -> None:
+    rec = ExactFirst()
+    src = frames(4)
+    out = list(correct_frames(src, rec, batch_size=3))
+    assert len(rec.first_calls) == 1
+    first, second = rec.first_calls[0]
+    assert np.array_equal(first, src[0]) and np.array_equal(second, src[1])  # upright, in time order
+    assert len(rec.pairs) == 3 and np.array_equal(out[0].image, src[0])
+
+
+def test_flow_method_makes_every_frame_including_frame_0_at_its_own_first_scanline() -> None:
+    from rsfix.data.synth import Motion, SynthConfig, render_sequence
+    from rsfix.flowmethod import FlowCorrector
+
+    cfg = SynthConfig(width=160, height=120, scene="plane", textures="train")
+    seq = render_sequence(3, cfg, 3, motion=Motion(omega=(0.0, 0.04, 0.01), velocity=(0.0, 0.0, 0.0)))
+    rs = [(f * 255 + 0.5).astype(np.uint8) for f in seq["rs"]]
+    gs = [(f * 255 + 0.5).astype(np.uint8) for f in seq["gs_f"]]
+    out = list(correct_frames(rs, FlowCorrector()))
+
+    def psnr(a: np.ndarray, b: np.ndarray) -> float:
+        # Ignore a border where content leaves the view.
+        d = (a.astype(float) - b)[10:-10, 10:-10]
+        return 10 * np.log10(255**2 / np.mean(d**2))
+
+    for i in range(3):
+        assert psnr(out[i].image, gs[i]) > psnr(rs[i], gs[i]) + 6, i

@@ -16,6 +16,7 @@ docs/flow-method.md has the measurements behind each choice.
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from typing import Sequence
@@ -52,6 +53,8 @@ class FlowMethodConfig:
             4). 3 with ``fast`` measured +2.2 dB for +30 % flow time (docs/flow-method.md).
         consistency_px: forward-backward flow error (pixels) above which a pixel is treated
             as occluded or mismatched and left to the other frame.
+        target_frame: 1 (default): the target scanline belongs to ``cur``; 0: to ``prev``
+            (how the video pipeline corrects a video's first frame, which has no predecessor).
     """
 
     readout: float = 1.0
@@ -59,10 +62,11 @@ class FlowMethodConfig:
     preset: str = "fast"
     patch_stride: int | None = 3
     consistency_px: float = 1.0
+    target_frame: int = 1
 
     def __post_init__(self) -> None:
         check_readout(self.readout)
-        target_time(self.target, self.readout)
+        target_time(self.target, self.readout, self.target_frame)
         if self.preset not in PRESETS:
             raise ValueError(f"unknown DIS preset {self.preset!r}; choose one of: {', '.join(PRESETS)}")
         if self.patch_stride is not None and (not isinstance(self.patch_stride, int) or self.patch_stride < 1):
@@ -262,10 +266,10 @@ def _correct(
     _check_frames(prev, cur)
     h, w = cur.shape[:2]
     gamma = check_readout(cfg.readout)
-    tau = target_time(cfg.target, gamma)
+    tau = target_time(cfg.target, gamma, cfg.target_frame)
     if gamma == 0.0:
-        # Global shutter: cur already is the frame at tau = 1; nothing moves.
-        image = cur.copy()
+        # Global shutter: each frame already is the frame at its own time; nothing moves.
+        image = (cur if cfg.target_frame == 1 else prev).copy()
         if not want_flow:
             return image, None, None
         return image, np.zeros((h, w, 2), np.float32), np.zeros((h, w, 2), np.float32)
@@ -357,6 +361,11 @@ class FlowCorrector:
         if len(prev) != len(cur):
             raise ValueError(f"got {len(prev)} previous frames but {len(cur)} current frames")
         return [correct_pair_flow(p, c, self.cfg, self._dis, want_flow) for p, c in zip(prev, cur)]
+
+    def correct_first(self, first: np.ndarray, second: np.ndarray, want_flow: bool = False) -> Correction:
+        """The GS frame at the target scanline of ``first`` (a video's frame 0), from the pair (first, second)."""
+        cfg = dataclasses.replace(self.cfg, target_frame=0)
+        return correct_pair_flow(first, second, cfg, self._dis, want_flow)
 
 
 def _check_frames(prev: np.ndarray, cur: np.ndarray) -> None:

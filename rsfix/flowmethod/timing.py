@@ -19,16 +19,20 @@ def check_readout(gamma: float) -> float:
     return g
 
 
-def target_time(target: str, gamma: float) -> float:
+def target_time(target: str, gamma: float, frame: int = 1) -> float:
     """Target time tau of the global-shutter frame, in frame periods from the first row of frame 0.
 
-    ``first`` is the first scanline of frame 1 (tau = 1, SUNet's and Carla-RS ``gs_f`` target);
-    ``middle`` is its middle scanline (tau = 1 + gamma / 2, the ``gs_m`` target).
+    ``first`` is the first scanline of ``frame`` (default frame 1: tau = 1, SUNet's and
+    Carla-RS ``gs_f`` target); ``middle`` is its middle scanline (tau = 1 + gamma / 2, the
+    ``gs_m`` target). ``frame=0`` targets the earlier frame of the pair instead (used for the
+    first frame of a video, which has no predecessor).
     """
+    if frame not in (0, 1):
+        raise ValueError(f"target frame must be 0 or 1, got {frame!r}")
     if target == "first":
-        return 1.0
+        return float(frame)
     if target == "middle":
-        return 1.0 + 0.5 * check_readout(gamma)
+        return frame + 0.5 * check_readout(gamma)
     raise ValueError(f"unknown target {target!r}; choose one of: {', '.join(TARGETS)}")
 
 

@@ -1,12 +1,15 @@
 """The sliding two-frame window: a stream of RS frames in, a stream of corrected frames out.
 
 Frame convention: output frame i (i >= 1) is the global-shutter image at the first-scanline
-time of input frame i, computed from the pair (i-1, i). Frame 0 has no predecessor; it is
-computed from the time-reversed pair (1, 0) with both frames flipped upside down, which is
-again a valid top-to-bottom RS pair (reversing time reverses the scan direction). Its
-result is the global-shutter image at the time of frame 0's *last* scanline (for a full
-readout, 1/H of a frame before frame 1's first scanline). Every output frame is
-undistorted; frame 0 alone sits up to one readout later than its nominal time.
+time of input frame i, computed from the pair (i-1, i). Frame 0 has no predecessor:
+
+- a corrector that can target the earlier frame of a pair (``correct_first``, e.g. the flow
+  method) makes it exactly, at frame 0's own first scanline, from the pair (0, 1);
+- otherwise (SUNet, trained for one target time) it is computed from the time-reversed pair
+  (1, 0) with both frames flipped upside down, which is again a valid top-to-bottom RS pair
+  (reversing time reverses the scan direction). That gives the global-shutter image at the
+  time of frame 0's *last* scanline: undistorted like every other frame, but up to one
+  readout later than its nominal time.
 """
 from __future__ import annotations
 
@@ -28,22 +31,26 @@ class _Job:
     index: int  # output frame index
     prev: np.ndarray  # top-to-bottom frames as the corrector sees them
     cur: np.ndarray
-    reversed: bool  # frame 0's time-reversed, upside-down pair
+    reversed: bool = False  # frame 0's time-reversed, upside-down pair
+    first: bool = False  # frame 0 via the corrector's own correct_first(prev, cur)
 
 
-def _jobs(frames: Iterable[np.ndarray], scan: Scan) -> Iterator[_Job]:
+def _jobs(frames: Iterable[np.ndarray], scan: Scan, exact_first: bool) -> Iterator[_Job]:
     it = iter(frames)
     first = next(it, None)
     second = next(it, None)
     if first is None or second is None:
         raise SequenceTooShortError("need at least two frames to correct rolling shutter (got %d)" % (0 if first is None else 1))
     f0, f1 = to_top_to_bottom(first, scan), to_top_to_bottom(second, scan)
-    yield _Job(0, np.ascontiguousarray(f1[::-1]), np.ascontiguousarray(f0[::-1]), reversed=True)
-    yield _Job(1, f0, f1, reversed=False)
+    if exact_first:
+        yield _Job(0, f0, f1, first=True)
+    else:
+        yield _Job(0, np.ascontiguousarray(f1[::-1]), np.ascontiguousarray(f0[::-1]), reversed=True)
+    yield _Job(1, f0, f1)
     prev, i = f1, 2
     for frame in it:
         cur = to_top_to_bottom(frame, scan)
-        yield _Job(i, prev, cur, reversed=False)
+        yield _Job(i, prev, cur)
         prev, i = cur, i + 1
 
 
@@ -78,7 +85,7 @@ def correct_frames(
     if batch_size < 1:
         raise ValueError(f"batch size must be >= 1, got {batch_size}")
     batch: list[_Job] = []
-    for job in _jobs(frames, Scan(scan)):
+    for job in _jobs(frames, Scan(scan), exact_first=hasattr(corrector, "correct_first")):
         batch.append(job)
         if len(batch) == batch_size:
             yield from _run(batch, corrector, Scan(scan), want_flow)
@@ -88,6 +95,8 @@ def correct_frames(
 
 
 def _run(batch: list[_Job], corrector: Corrector, scan: Scan, want_flow: bool) -> Iterator[Correction]:
-    out = corrector.correct_batch([j.prev for j in batch], [j.cur for j in batch], want_flow=want_flow)
-    for job, c in zip(batch, out):
+    pairs = [j for j in batch if not j.first]
+    out = iter(corrector.correct_batch([j.prev for j in pairs], [j.cur for j in pairs], want_flow=want_flow) if pairs else [])
+    for job in batch:
+        c = corrector.correct_first(job.prev, job.cur, want_flow=want_flow) if job.first else next(out)  # type: ignore[attr-defined]
         yield _undo(job, c, scan)

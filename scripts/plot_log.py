@@ -1,0 +1,111 @@
+"""Draw a training log (log.jsonl of ``rsfix train``) as a PNG loss curve.
+
+Usage: python scripts/plot_log.py runs/default/log.jsonl docs/loss_curve.png [--smooth 25]
+
+Plots the weighted total, the full-resolution L1 (x20, as in the total) and the flow EPE
+(unweighted, px) against training samples, log-scaled y, with a moving average. Uses
+matplotlib when it is installed, otherwise draws with OpenCV (always available in rsfix).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+SERIES = (("total", "total loss", (200, 60, 20)), ("recon_full", "full-res L1", (30, 140, 30)), ("flow", "flow EPE px", (20, 60, 200)))
+
+
+def read_log(path: Path) -> list[dict]:
+    """Records of log.jsonl; a step logged twice (a resumed run) keeps its last record."""
+    by_step: dict[int, dict] = {}
+    for line in path.read_text().splitlines():
+        if line.strip():
+            rec = json.loads(line)
+            by_step[rec["step"]] = rec
+    return [by_step[k] for k in sorted(by_step)]
+
+
+def moving_average(y: np.ndarray, n: int) -> np.ndarray:
+    """Trailing mean over up to ``n`` values (same length as ``y``)."""
+    c = np.cumsum(np.insert(y, 0, 0.0))
+    idx = np.arange(1, len(y) + 1)
+    lo = np.maximum(idx - n, 0)
+    return (c[idx] - c[lo]) / (idx - lo)
+
+
+def plot_matplotlib(x: np.ndarray, series: dict[str, np.ndarray], out: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5), dpi=100)
+    for key, label, bgr in SERIES:
+        if key in series:
+            ax.semilogy(x, series[key], label=label, color=tuple(c / 255 for c in bgr[::-1]))
+    ax.set_xlabel("training samples")
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out)
+
+
+def plot_cv2(x: np.ndarray, series: dict[str, np.ndarray], out: Path, title: str) -> None:
+    import cv2
+
+    w, h, left, right, top, bottom = 800, 450, 70, 20, 40, 50
+    img = np.full((h, w, 3), 255, np.uint8)
+    vals = np.concatenate([v[v > 0] for v in series.values()])
+    lo, hi = np.log10(vals.min()), np.log10(vals.max())
+    lo, hi = np.floor(lo), np.ceil(hi) if hi > lo else lo + 1
+    px = lambda xv: left + (xv - x[0]) / max(x[-1] - x[0], 1) * (w - left - right)  # noqa: E731
+    py = lambda yv: top + (hi - np.log10(np.maximum(yv, 10**lo))) / (hi - lo) * (h - top - bottom)  # noqa: E731
+    for d in range(int(lo), int(hi) + 1):
+        y = int(py(10.0**d))
+        cv2.line(img, (left, y), (w - right, y), (225, 225, 225), 1)
+        cv2.putText(img, f"1e{d}", (5, y + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (80, 80, 80), 1, cv2.LINE_AA)
+    for xv in np.linspace(x[0], x[-1], 5):
+        cv2.putText(img, f"{int(xv)}", (int(px(xv)) - 15, h - bottom + 18), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (80, 80, 80), 1, cv2.LINE_AA)
+    cv2.rectangle(img, (left, top), (w - right, h - bottom), (0, 0, 0), 1)
+    for i, (key, label, bgr) in enumerate(SERIES):
+        if key not in series:
+            continue
+        pts = np.stack([px(x), py(series[key])], 1).astype(np.int32)
+        cv2.polylines(img, [pts], False, bgr, 1, cv2.LINE_AA)
+        cv2.putText(img, label, (w - right - 150, top + 18 + 16 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.45, bgr, 1, cv2.LINE_AA)
+    cv2.putText(img, title, (left, 25), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1, cv2.LINE_AA)
+    cv2.putText(img, "training samples", (w // 2 - 60, h - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
+    if not cv2.imwrite(str(out), img):
+        raise SystemExit(f"cannot write {out}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("log", type=Path)
+    ap.add_argument("png", type=Path)
+    ap.add_argument("--smooth", type=int, default=25, help="moving-average length in log records")
+    args = ap.parse_args()
+    recs = read_log(args.log)
+    if not recs:
+        raise SystemExit(f"{args.log}: no records")
+    x = np.array([r["samples"] for r in recs], float)
+    series = {}
+    for key, _, _ in SERIES:
+        y = np.array([r.get(key, 0.0) for r in recs], float)
+        if key == "recon_full":
+            y = 20 * y
+        if (y > 0).any():
+            series[key] = moving_average(y, args.smooth)
+    title = f"{args.log.parent.name}: {recs[-1]['step']} steps, {int(x[-1])} samples"
+    try:
+        plot_matplotlib(x, series, args.png, title)
+    except ImportError:
+        plot_cv2(x, series, args.png, title)
+    print(f"wrote {args.png}")
+
+
+if __name__ == "__main__":
+    main()
