@@ -193,10 +193,12 @@ def _open_source(src: str, s: Settings, audio: bool) -> Any:
             fps = Fraction(s.fps)
         except (ValueError, ZeroDivisionError):
             raise UserError(f"--fps must be a number or a fraction like 30000/1001, got {s.fps!r}") from None
+    # threads=False: the pipeline decodes in its own read-ahead thread, where the decode
+    # time is measured; a second thread inside the reader would hide it.
     try:
         if src != STDIO and Path(src).is_dir():
-            return ImageFolderReader(src, fps=fps)
-        return VideoReader(src, audio=audio)
+            return ImageFolderReader(src, fps=fps, threads=False)
+        return VideoReader(src, audio=audio, threads=False)
     except VideoError as e:
         raise UserError(str(e)) from None
 

@@ -22,7 +22,9 @@ class ResBlock(nn.Module):
         self.conv2 = conv(channels, channels)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return x + self.conv2(F.relu(self.conv1(x)))
+        # In place on fresh conv outputs (neither is needed by a backward pass): saves two
+        # full-size allocations per block, which matter on CPU at bfloat16 speed.
+        return self.conv2(F.relu(self.conv1(x), inplace=True)).add_(x)
 
 
 def res_stage(channels: int, blocks: int = 3) -> nn.Sequential:

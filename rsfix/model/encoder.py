@@ -20,7 +20,7 @@ class EncoderStage(nn.Module):
         self.res = res_stage(out_ch)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.res(F.relu(self.conv(x)))
+        return self.res(F.relu(self.conv(x), inplace=True))
 
 
 class FeaturePyramid(nn.Module):

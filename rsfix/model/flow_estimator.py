@@ -35,7 +35,7 @@ class FlowEstimator(nn.Module):
         parts = [cost, features] if prev_flow is None else [cost, features, prev_flow]
         x = torch.cat(parts, dim=1)
         for layer in self.dense:
-            x = torch.cat([F.relu(layer(x)), x], dim=1)
+            x = torch.cat([F.relu(layer(x), inplace=True), x], dim=1)
         flow = F.leaky_relu(self.head(x), LEAKY_SLOPE)
         # Doubling includes the bias: flow values are in pixels of the finer grid.
         return 2.0 * self.upsample(flow)

@@ -11,6 +11,7 @@ Data flow for two RS frames (stream 1 = earlier frame, stream 2 = later frame)::
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -26,6 +27,31 @@ from rsfix.ops import cost_volume, forward_splat
 ARCH_VERSION = "sunet-1"
 FLOW_SCALES = (16, 8, 4)  # where flows and cost volumes are estimated (1/16, 1/8, 1/4)
 MULTIPLE = 16  # input height and width must be multiples of this
+
+
+def cost_pair_reference(a: torch.Tensor, c: torch.Tensor, max_displacement: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """(LeakyReLU(cost_volume(a, c)), LeakyReLU(cost_volume(c, a))): [B, C, h, w] x 2 -> [B, 81, h, w] x 2."""
+    return (
+        F.leaky_relu(cost_volume(a, c, max_displacement), LEAKY_SLOPE),
+        F.leaky_relu(cost_volume(c, a, max_displacement), LEAKY_SLOPE),
+    )
+
+
+@dataclass(frozen=True)
+class SUNetOps:
+    """The parameter-free operations of the forward pass, swappable for faster equivalents.
+
+    ``cost_pair(a, c, d)`` returns both streams' activated cost volumes (see
+    :func:`cost_pair_reference`); ``splat(values, flow)`` is :func:`rsfix.ops.forward_splat`'s
+    contract. The defaults are the float32 references; :mod:`rsfix.inference` passes
+    inference-speed versions.
+    """
+
+    cost_pair: Callable[[torch.Tensor, torch.Tensor, int], tuple[torch.Tensor, torch.Tensor]] = cost_pair_reference
+    splat: Callable[[torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]] = forward_splat
+
+
+REFERENCE_OPS = SUNetOps()
 
 
 @dataclass
@@ -83,7 +109,8 @@ class SUNet(nn.Module):
         self.refine = conv(3, 3)
         init_weights(self)
 
-    def forward(self, rs1: torch.Tensor, rs2: torch.Tensor) -> SUNetOutput:
+    def forward(self, rs1: torch.Tensor, rs2: torch.Tensor, ops: SUNetOps = REFERENCE_OPS) -> SUNetOutput:
+        """rs1, rs2: [B, 3, H, W] RGB in [0, 1]; ``ops`` swaps in faster cost volume / splat code."""
         if rs1.shape != rs2.shape or rs1.dim() != 4 or rs1.shape[1] != 3:
             raise ValueError(f"SUNet needs two RGB batches [B, 3, H, W] of one shape, got {tuple(rs1.shape)} and {tuple(rs2.shape)}")
         h, w = rs1.shape[-2:]
@@ -101,12 +128,11 @@ class SUNet(nn.Module):
         prev: tuple[torch.Tensor | None, torch.Tensor | None] = (None, None)
         for li, (est1, est2) in enumerate(self.flow):
             lvl = 3 - li  # index into the pyramid: 1/16, 1/8, 1/4
-            cost1 = F.leaky_relu(cost_volume(a, c, self.max_displacement), LEAKY_SLOPE)
-            cost2 = F.leaky_relu(cost_volume(c, a, self.max_displacement), LEAKY_SLOPE)
+            cost1, cost2 = ops.cost_pair(a, c, self.max_displacement)
             up1 = est1(cost1, f1[lvl], prev[0])
             up2 = est2(cost2, f2[lvl], prev[1])
-            w1, m1 = forward_splat(f1[lvl - 1], up1)
-            w2, m2 = forward_splat(f2[lvl - 1], up2)
+            w1, m1 = ops.splat(f1[lvl - 1], up1)
+            w2, m2 = ops.splat(f2[lvl - 1], up2)
             flows.append((up1, up2))
             masks.append((m1, m2))
             warped.append((w1, w2))

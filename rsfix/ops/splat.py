@@ -70,18 +70,28 @@ def forward_splat(values: torch.Tensor, flow: torch.Tensor) -> tuple[torch.Tenso
     iy, vy, dy2 = _axis_taps(qy, h)
     base = (torch.arange(b, device=dev) * (h * w)).repeat_interleave(h * w)  # [B*H*W]
 
-    src = values.float().permute(0, 2, 3, 1).reshape(b * h * w, c)
-    num = values.new_zeros((b * h * w, c), dtype=torch.float32)
-    den = values.new_zeros((b * h * w,), dtype=torch.float32)
+    n = b * h * w
+    # Channel-major [C + 1, N]: the scatter then walks one channel's plane at a time, which
+    # stays in cache, instead of touching every channel of each scattered row. The weight
+    # sum rides along as an extra row of ones, so each tap is one index_add.
+    src = values.float().transpose(0, 1).reshape(c, n)
+    src = torch.cat([src, src.new_ones(1, n)], dim=0)  # [C + 1, N]
+    acc = src.new_zeros((c + 1, n))
+    # The Gaussian is separable: exp(-(dx^2 + dy^2) / 2s^2) = exp(-dx^2 / 2s^2) * exp(-dy^2 / 2s^2),
+    # so 10 exps per source pixel instead of 25; invalid taps get weight 0.
+    wx = torch.exp(dx2 * (-0.5 / SIGMA2)) * vx  # [5, N]
+    wy = torch.exp(dy2 * (-0.5 / SIGMA2)) * vy
+    rows = base + iy * w  # [5, N] flat index of each candidate row's column 0
     for ky in range(2 * RADIUS + 1):
         for kx in range(2 * RADIUS + 1):
-            valid = vy[ky] & vx[kx]
-            wgt = torch.exp(-(dx2[kx] + dy2[ky]) * (0.5 / SIGMA2)) * valid
-            idx = base + iy[ky] * w + ix[kx]
-            num = num.index_add(0, idx, src * wgt.unsqueeze(1))
-            den = den.index_add(0, idx, wgt)
-    out = num / (den + EPS).unsqueeze(1)
-    out = out.reshape(b, h, w, c).permute(0, 3, 1, 2).to(values.dtype)
+            wgt = wy[ky] * wx[kx]
+            # In place: an out-of-place index_add copies the whole accumulator per tap.
+            acc.index_add_(1, rows[ky] + ix[kx], src * wgt)
+    num, den = acc[:c], acc[c]
+    out = (num / (den + EPS)).reshape(c, b, h, w).transpose(0, 1)
+    # Hand back the caller's memory format (channels_last stays channels_last for the convs).
+    channels_last = values.is_contiguous(memory_format=torch.channels_last) and not values.is_contiguous()
+    out = out.to(values.dtype, memory_format=torch.channels_last if channels_last else torch.contiguous_format)
     # Every valid tap weighs at least exp(-12.5) > 0 in float32, so den > 0 <=> touched.
     mask = (den > 0).reshape(b, 1, h, w).to(values.dtype).detach()
     return out, mask

@@ -1,0 +1,155 @@
+"""Fast SUNet inference: device and precision choice, and a runner for frames of any size.
+
+On CPUs with AMX the fast path runs the network in bfloat16 on channels-last tensors
+(convolutions ~10x faster than float32) with the banded cost volume of
+:mod:`rsfix.ops.fast`; the forward splat keeps float32 positions and accumulation.
+See docs/performance.md for the measured effect of each choice.
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+import torch.nn.functional as F
+
+from rsfix.model.sunet import REFERENCE_OPS, SUNet, SUNetOps
+from rsfix.ops import InputPadder, forward_splat
+from rsfix.ops.fast import cost_pair_fast
+
+PRECISIONS = {"fp32": torch.float32, "bf16": torch.bfloat16, "fp16": torch.float16}
+FAST_OPS = SUNetOps(cost_pair=cost_pair_fast, splat=forward_splat)
+
+
+@dataclass(frozen=True)
+class InferenceConfig:
+    """How :class:`SUNetRunner` executes the network.
+
+    Attributes:
+        device: where the network runs (see :func:`select_device`).
+        precision: "fp32", "bf16" or "fp16" (see :func:`select_precision`).
+        channels_last: keep activations NHWC (what oneDNN/AMX and tensor cores prefer).
+        compile: wrap the network in ``torch.compile`` (slow first call; see docs).
+    """
+
+    device: torch.device
+    precision: str
+    channels_last: bool = True
+    compile: bool = False
+
+
+def select_device(name: str = "auto") -> torch.device:
+    """"auto" (CUDA > MPS > CPU), "cpu", "cuda", "cuda:N" or "mps" -> torch.device.
+
+    Raises ValueError with a one-line message for a device this machine lacks.
+    """
+    name = name.strip().lower()
+    if name == "auto":
+        if torch.cuda.is_available():
+            return torch.device("cuda")
+        if torch.backends.mps.is_available():
+            return torch.device("mps")
+        return torch.device("cpu")
+    try:
+        dev = torch.device(name)
+    except RuntimeError as err:
+        raise ValueError(f"unknown device {name!r}: use auto, cpu, cuda, cuda:N or mps") from err
+    if dev.type == "cpu":
+        return dev
+    if dev.type == "cuda":
+        if not torch.cuda.is_available():
+            raise ValueError(f"device {name!r} requested but CUDA is not available (this PyTorch build or machine has no usable NVIDIA GPU); use --device cpu")
+        count = torch.cuda.device_count()
+        if dev.index is not None and dev.index >= count:
+            raise ValueError(f"device {name!r} does not exist: this machine has {count} CUDA device(s), cuda:0..cuda:{count - 1}")
+        return dev
+    if dev.type == "mps":
+        if not torch.backends.mps.is_available():
+            raise ValueError(f"device {name!r} requested but MPS (Apple GPU) is not available; use --device cpu")
+        return dev
+    raise ValueError(f"unsupported device {name!r}: use auto, cpu, cuda, cuda:N or mps")
+
+
+def cpu_has_amx_bf16(cpuinfo: Path = Path("/proc/cpuinfo")) -> bool:
+    """True when PyTorch's CPU kernels use AVX-512 and the CPU reports ``amx_bf16``.
+
+    Without AMX, bfloat16 convolutions are no faster than float32 on CPU (and lose precision).
+    """
+    if torch.backends.cpu.get_cpu_capability() not in ("AVX512", "AMX"):
+        return False
+    try:
+        flags = cpuinfo.read_text()
+    except OSError:
+        return False
+    return "amx_bf16" in flags
+
+
+def select_precision(name: str, device: torch.device) -> str:
+    """"auto" or an explicit "fp32" / "bf16" / "fp16" -> the precision to run at on ``device``.
+
+    auto: on CUDA bf16 where supported, else fp16; fp16 on MPS; bf16 on CPUs with AMX;
+    fp32 elsewhere. Raises ValueError for an unknown name or fp16 on CPU (no fast kernels).
+    """
+    name = name.strip().lower()
+    if name == "auto":
+        if device.type == "cuda":
+            return "bf16" if torch.cuda.is_bf16_supported() else "fp16"
+        if device.type == "mps":
+            return "fp16"
+        return "bf16" if cpu_has_amx_bf16() else "fp32"
+    if name not in PRECISIONS:
+        raise ValueError(f"unknown precision {name!r}: use auto, {', '.join(PRECISIONS)}")
+    if name == "fp16" and device.type == "cpu":
+        raise ValueError("precision fp16 is not supported on CPU (no fast kernels); use bf16 or fp32")
+    return name
+
+
+class SUNetRunner:
+    """Run SUNet on RGB pairs of any size with the chosen device and precision.
+
+    The float32 runner with ``channels_last=False`` calls the given model unchanged (the
+    reference); any other configuration works on a converted copy, so ``model`` is never
+    modified.
+    """
+
+    def __init__(self, model: SUNet, cfg: InferenceConfig) -> None:
+        if cfg.precision not in PRECISIONS:
+            raise ValueError(f"unknown precision {cfg.precision!r}: use {', '.join(PRECISIONS)}")
+        self.cfg = cfg
+        self.dtype = PRECISIONS[cfg.precision]
+        self.reference = cfg.precision == "fp32" and not cfg.channels_last
+        self.memory_format = torch.channels_last if cfg.channels_last else torch.contiguous_format
+        param = next(model.parameters())
+        if self.reference and param.device == cfg.device and param.dtype == torch.float32:
+            net = model
+        else:
+            net = copy.deepcopy(model).to(device=cfg.device, dtype=self.dtype, memory_format=self.memory_format)
+        self.net = net.eval()
+        self.ops: SUNetOps = REFERENCE_OPS if self.reference else FAST_OPS
+        self._forward = torch.compile(self.net) if cfg.compile else self.net
+
+    @torch.inference_mode()
+    def __call__(self, rs1: torch.Tensor, rs2: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """rs1, rs2: [B, 3, H, W] float RGB in [0, 1], any H and W (padded to a multiple of 16
+        with :class:`InputPadder`, cropped back).
+
+        Returns, on ``cfg.device``, float32 and contiguous:
+            image [B, 3, H, W] clamped to [0, 1];
+            flow1, flow2 [B, 2, H, W]: each stream's undistortion flow in full-resolution
+            pixels (channel 0 = x), the 1/2-scale flow upsampled x2 bilinearly and doubled.
+        """
+        if rs1.shape != rs2.shape or rs1.dim() != 4 or rs1.shape[1] != 3:
+            raise ValueError(f"SUNetRunner needs two RGB batches [B, 3, H, W] of one shape, got {tuple(rs1.shape)} and {tuple(rs2.shape)}")
+        padder = InputPadder(rs1.shape[-2], rs1.shape[-1])
+        x1, x2 = (
+            padder.pad(x.to(device=self.cfg.device, dtype=self.dtype)).contiguous(memory_format=self.memory_format)
+            for x in (rs1, rs2)
+        )
+        out = self._forward(x1, x2, ops=self.ops)
+        image = padder.unpad(out.image.float()).clamp(0.0, 1.0).contiguous()
+        flows = tuple(
+            padder.unpad(2.0 * F.interpolate(f.float(), scale_factor=2.0, mode="bilinear", align_corners=False)).contiguous()
+            for f in out.flows[0]
+        )
+        return image, flows[0], flows[1]

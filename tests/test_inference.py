@@ -1,0 +1,106 @@
+"""The inference runner: fast path agrees with the float32 reference; any frame size works."""
+from __future__ import annotations
+
+import pytest
+import torch
+import torch.nn.functional as F
+from skimage.metrics import peak_signal_noise_ratio
+
+from rsfix.inference import InferenceConfig, SUNetRunner, cpu_has_amx_bf16, select_device, select_precision
+from rsfix.model import SUNet
+from rsfix.model.checkpoint import map_official_state_dict
+from rsfix.model.sunet import cost_pair_reference
+from rsfix.ops.fast import cost_pair_fast
+
+CPU = torch.device("cpu")
+
+
+@pytest.fixture(scope="module")
+def model() -> SUNet:
+    from make_weights import official_layout_weights
+
+    net = SUNet().eval()
+    net.load_state_dict(map_official_state_dict(official_layout_weights(), net)[0])
+    return net
+
+
+@pytest.fixture(scope="module")
+def pair(golden_pair) -> tuple[torch.Tensor, torch.Tensor]:
+    a, b = (torch.from_numpy(x).permute(2, 0, 1)[None].float() / 255 for x in golden_pair)
+    return a[..., 16:112, 32:160], b[..., 16:112, 32:160]  # [1, 3, 96, 128]: the golden pair's centre
+
+
+def test_fp32_runner_is_the_reference_model(model: SUNet, pair) -> None:
+    runner = SUNetRunner(model, InferenceConfig(CPU, "fp32", channels_last=False))
+    image, flow1, flow2 = runner(*pair)
+    with torch.no_grad():
+        out = model(*pair)
+    assert torch.equal(image, out.image.clamp(0, 1))
+    half = out.flows[0][0]
+    expected = 2 * F.interpolate(half, scale_factor=2.0, mode="bilinear", align_corners=False)
+    assert torch.equal(flow1, expected)
+    assert flow2.shape == (1, 2, 96, 128) and not torch.equal(flow1, flow2)
+
+
+def test_fast_path_matches_reference_and_leaves_model_alone(model: SUNet, pair) -> None:
+    before = {k: v.clone() for k, v in model.state_dict().items()}
+    ref = SUNetRunner(model, InferenceConfig(CPU, "fp32", channels_last=False))(*pair)
+    precision = select_precision("auto", CPU)
+    fast = SUNetRunner(model, InferenceConfig(CPU, precision, channels_last=True))(*pair)
+    psnr = peak_signal_noise_ratio(ref[0].numpy(), fast[0].numpy(), data_range=1.0)
+    assert psnr >= 40, f"{precision} fast path only {psnr:.1f} dB from the float32 reference"
+    # Flows drive the warp: they must agree to a small fraction of a pixel on average.
+    assert (fast[1] - ref[1]).abs().mean() < 0.1
+    assert all(f.dtype == torch.float32 for f in fast)
+    assert all(torch.equal(v, model.state_dict()[k]) for k, v in before.items())
+    assert next(model.parameters()).dtype == torch.float32
+
+
+@pytest.mark.parametrize("h,w", [(150, 201), (17, 33)])
+def test_odd_sizes_come_back_at_their_size(model: SUNet, h: int, w: int) -> None:
+    g = torch.Generator().manual_seed(h)
+    a, b = torch.rand(2, 1, 3, h, w, generator=g)
+    for cfg in (InferenceConfig(CPU, "fp32", channels_last=False), InferenceConfig(CPU, select_precision("auto", CPU))):
+        image, flow1, flow2 = SUNetRunner(model, cfg)(a, b)
+        assert image.shape == (1, 3, h, w) and flow1.shape == flow2.shape == (1, 2, h, w)
+        assert image.min() >= 0 and image.max() <= 1
+        assert torch.isfinite(flow1).all() and torch.isfinite(flow2).all()
+
+
+def test_runner_rejects_mismatched_frames(model: SUNet) -> None:
+    runner = SUNetRunner(model, InferenceConfig(CPU, "fp32", channels_last=False))
+    with pytest.raises(ValueError, match="one shape"):
+        runner(torch.rand(1, 3, 16, 16), torch.rand(1, 3, 16, 32))
+
+
+def test_fast_cost_pair_equals_reference_in_float32() -> None:
+    g = torch.Generator().manual_seed(5)
+    a, c = torch.randn(2, 2, 24, 9, 13, generator=g)
+    for got, want in zip(cost_pair_fast(a, c, 4), cost_pair_reference(a, c, 4)):
+        torch.testing.assert_close(got, want, atol=1e-6, rtol=1e-5)
+
+
+def test_select_device() -> None:
+    assert select_device("cpu") == CPU
+    assert select_device("auto").type in ("cpu", "cuda", "mps")
+    if not torch.cuda.is_available():
+        assert select_device("auto") != torch.device("cuda")
+        for name in ("cuda", "cuda:0"):
+            with pytest.raises(ValueError, match="CUDA is not available"):
+                select_device(name)
+    else:
+        with pytest.raises(ValueError, match="does not exist"):
+            select_device(f"cuda:{torch.cuda.device_count()}")
+    with pytest.raises(ValueError, match="unknown device"):
+        select_device("tpu-please")
+
+
+def test_select_precision() -> None:
+    auto = select_precision("auto", CPU)
+    has_amx = "amx_bf16" in open("/proc/cpuinfo").read() and torch.backends.cpu.get_cpu_capability() in ("AVX512", "AMX")
+    assert auto == ("bf16" if has_amx else "fp32") and cpu_has_amx_bf16() == has_amx
+    assert select_precision("fp32", CPU) == "fp32" and select_precision("BF16", CPU) == "bf16"
+    with pytest.raises(ValueError, match="fp16 is not supported on CPU"):
+        select_precision("fp16", CPU)
+    with pytest.raises(ValueError, match="unknown precision"):
+        select_precision("int4", CPU)
