@@ -2,8 +2,8 @@
 
 Usage: python scripts/plot_log.py runs/default/log.jsonl docs/loss_curve.png [--smooth 25]
 
-Plots the weighted total, the full-resolution L1 (x20, as in the total) and the flow EPE
-(unweighted, px) against training samples, log-scaled y, with a moving average. Uses
+Plots the weighted total, the full-resolution L1 (x20, as in the total), the flow EPE
+(unweighted, px) and the EPE zero flows would have (if logged) against training samples, log-scaled y, with a moving average. Uses
 matplotlib when it is installed, otherwise draws with OpenCV (always available in rsfix).
 """
 from __future__ import annotations
@@ -14,7 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-SERIES = (("total", "total loss", (200, 60, 20)), ("recon_full", "full-res L1", (30, 140, 30)), ("flow", "flow EPE px", (20, 60, 200)))
+# (log key, legend, BGR colour); flow_zero = the EPE of all-zero flows on the same batch.
+SERIES = (("total", "total loss", (200, 60, 20)), ("recon_full", "full-res L1 x20", (30, 140, 30)),
+          ("flow", "flow EPE px", (20, 60, 200)), ("flow_zero", "zero-flow EPE px", (150, 150, 150)))
 
 
 def read_log(path: Path) -> list[dict]:

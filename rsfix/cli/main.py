@@ -16,7 +16,7 @@ from rsfix._version import __version__
 from rsfix.cli.common import EXIT_FAILURE, EXIT_INTERRUPTED, UserError
 
 # Modules under rsfix.cli that define ``register(app: typer.Typer) -> None``.
-COMMAND_MODULES = ("weights", "correct", "train", "synth")
+COMMAND_MODULES = ("weights", "correct", "train", "synth", "evaluate")
 
 app = typer.Typer(
     name="rsfix",

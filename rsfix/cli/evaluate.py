@@ -1,0 +1,109 @@
+"""``rsfix eval``: PSNR / SSIM of SUNet, the flow method and identity on datasets or simulated pairs."""
+from __future__ import annotations
+
+import json
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from rsfix.cli.common import UserError, cli_errors
+
+
+class EvalMethod(str, Enum):
+    sunet = "sunet"
+    flow = "flow"
+    identity = "identity"
+
+
+class ValMotion(str, Enum):
+    smooth = "smooth"
+    vibration = "vibration"
+    mixed = "mixed"
+
+
+def _table(summary: dict[str, dict[str, float]], title: str) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title=title)
+    for col in ("method", "pairs", "PSNR dB", "PSNR masked dB", "SSIM", "SSIM (paper)"):
+        t.add_column(col, justify="left" if col == "method" else "right")
+    for name, r in summary.items():
+        t.add_row(name, str(int(r["pairs"])), f"{r['psnr']:.2f}", f"{r['psnr_masked']:.2f}", f"{r['ssim']:.4f}", f"{r['ssim_paper']:.4f}")
+    Console().print(t)
+
+
+def eval_command(
+    method: Annotated[Optional[list[EvalMethod]], typer.Option("--method", "-m", help="Methods to score (repeatable); identity is always reported.")] = None,
+    weights: Annotated[Optional[Path], typer.Option("--weights", "-w", help="SUNet weights (.safetensors or official .pth) for --method sunet.")] = None,
+    data: Annotated[Optional[Path], typer.Option("--data", help="Carla-RS / Fastec-RS / synth folder (full-size pairs).")] = None,
+    synth_val: Annotated[int, typer.Option(help="Render N held-out simulator pairs (textures='val', unseen seeds).")] = 0,
+    motion: Annotated[ValMotion, typer.Option(help="Camera motion of --synth-val pairs.")] = ValMotion.smooth,
+    synth_width: Annotated[int, typer.Option(help="Width of --synth-val pairs.")] = 320,
+    synth_height: Annotated[int, typer.Option(help="Height of --synth-val pairs.")] = 240,
+    readout: Annotated[float, typer.Option(help="Readout/frame period for the flow method (and --synth-val).")] = 1.0,
+    limit: Annotated[int, typer.Option(help="Score at most N pairs (0 = all).")] = 0,
+    device: Annotated[str, typer.Option(help="Device for SUNet: cpu, cuda, cuda:1, mps.")] = "cpu",
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON instead of a table.")] = False,
+    csv: Annotated[Optional[Path], typer.Option("--csv", help="Write per-pair scores to this CSV file.")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+) -> None:
+    """Score correction methods: PSNR (plain and masked, CRM-style), SSIM (scikit-image and paper)."""
+    methods = list(dict.fromkeys(method or [EvalMethod.flow]))
+    if (data is None) == (synth_val <= 0):
+        raise UserError("pass exactly one of --data DIR or --synth-val N")
+    if EvalMethod.sunet in methods and weights is None:
+        raise UserError("--method sunet needs --weights PATH")
+    if weights is not None and not weights.is_file():
+        raise UserError(f"{weights}: no such weights file")
+    if data is not None and not data.is_dir():
+        raise UserError(f"{data}: no such data folder")
+    if csv is not None and not csv.parent.is_dir():
+        raise UserError(f"{csv.parent}: no such folder for --csv")
+
+    from rsfix.evaluation.evaluate import (
+        FlowMethod, IdentityMethod, SunetMethod, evaluate, folder_samples, summarize, synth_val_samples,
+    )
+    from rsfix.model.checkpoint import CheckpointError
+
+    runners = [IdentityMethod()]
+    try:
+        if EvalMethod.sunet in methods:
+            runners.append(SunetMethod(weights, device))  # type: ignore[arg-type]
+    except CheckpointError as e:
+        raise UserError(str(e)) from None
+    if EvalMethod.flow in methods:
+        runners.append(FlowMethod(readout))
+    if data is not None:
+        samples = folder_samples(str(data))
+        title = str(data)
+    else:
+        samples = synth_val_samples(synth_val, synth_width, synth_height, motion.value, readout)
+        title = f"synth val {synth_val} x {synth_width}x{synth_height} {motion.value}"
+    try:
+        scores = evaluate(samples, runners, limit=limit or (synth_val if synth_val else 0), progress=not quiet)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    if not scores:
+        raise UserError("no pairs to evaluate")
+    summary = summarize(scores)
+    if csv is not None:
+        import csv as csvlib
+
+        tmp = csv.with_name(csv.name + ".part")
+        with tmp.open("w", newline="") as f:
+            writer = csvlib.writer(f)
+            writer.writerow(["pair", "method", "psnr", "psnr_masked", "ssim", "ssim_paper"])
+            for s in scores:
+                writer.writerow([s.pair, s.method] + [f"{getattr(s, k):.6f}" for k in ("psnr", "psnr_masked", "ssim", "ssim_paper")])
+        tmp.replace(csv)
+    if as_json:
+        typer.echo(json.dumps({"data": title, "methods": summary}, indent=2))
+    else:
+        _table(summary, title)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("eval", no_args_is_help=True)(cli_errors(eval_command))

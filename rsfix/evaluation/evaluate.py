@@ -1,0 +1,180 @@
+"""Evaluate correction methods on RS/GS pairs: SUNet, the optical-flow method, identity.
+
+A *method* maps one sample's RS pair ([2, 3, H, W] float RGB [0, 1]) to the predicted GS
+image at the first scanline of the later frame (HxWx3 float RGB [0, 1]). Every pair is
+scored with PSNR (unmasked and masked by the sample's mask, CRM-style), scikit-image SSIM
+and the paper-compatible SSIM (:mod:`rsfix.evaluation.metrics`).
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+import torch
+
+from rsfix.evaluation.metrics import psnr, ssim, ssim_paper
+
+METRICS = ("psnr", "psnr_masked", "ssim", "ssim_paper")
+VAL_SEED_OFFSET = 2**31  # simulator seeds of --synth-val; training seeds stay below 2**31
+
+
+class Method(Protocol):
+    name: str
+
+    def predict(self, rs: torch.Tensor) -> np.ndarray:
+        """[2, 3, H, W] float RGB [0, 1] -> HxWx3 float32 RGB [0, 1] GS image."""
+        ...
+
+
+def _hwc(x: torch.Tensor) -> np.ndarray:
+    """[3, H, W] tensor -> HxWx3 float32 array."""
+    return x.detach().float().permute(1, 2, 0).cpu().numpy()
+
+
+def _uint8(x: torch.Tensor) -> np.ndarray:
+    """[3, H, W] float [0, 1] -> HxWx3 uint8 (what a video decoder would hand the methods)."""
+    return np.ascontiguousarray((x.detach().float().clamp(0, 1) * 255.0 + 0.5).to(torch.uint8).permute(1, 2, 0).cpu().numpy())
+
+
+class IdentityMethod:
+    """The later RS frame as is (the 'do nothing' baseline)."""
+
+    name = "identity"
+
+    def predict(self, rs: torch.Tensor) -> np.ndarray:
+        return _hwc(rs[1])
+
+
+class FlowMethod:
+    """rsfix's classical method (DIS optical flow + constant-velocity warping), on uint8 frames."""
+
+    name = "flow"
+
+    def __init__(self, readout: float = 1.0) -> None:
+        from rsfix.flowmethod import FlowMethodConfig
+
+        self.cfg = FlowMethodConfig(readout=readout, target="first")
+
+    def predict(self, rs: torch.Tensor) -> np.ndarray:
+        from rsfix.flowmethod import correct_pair_flow_float
+
+        image, _, _ = correct_pair_flow_float(_uint8(rs[0]), _uint8(rs[1]), self.cfg, want_flow=False)
+        return np.asarray(image, np.float32)
+
+
+class SunetMethod:
+    """SUNet from a weights file; any input size (replicate-padded bottom/right to 16, cropped back)."""
+
+    name = "sunet"
+
+    def __init__(self, weights: str | Path, device: str = "cpu") -> None:
+        from rsfix.model.checkpoint import load_sunet
+
+        self.model, self.info = load_sunet(weights, device)
+        self.device = torch.device(device)
+
+    @torch.inference_mode()
+    def predict(self, rs: torch.Tensor) -> np.ndarray:
+        from rsfix.ops import InputPadder
+
+        h, w = rs.shape[-2:]
+        padder = InputPadder(h, w)
+        x = padder.pad(rs.to(self.device).float())
+        out = self.model(x[0:1], x[1:2])
+        return _hwc(padder.unpad(out.image)[0].clamp(0, 1))
+
+
+@dataclass
+class PairScore:
+    """Scores of one method on one pair."""
+
+    pair: str
+    method: str
+    psnr: float
+    psnr_masked: float
+    ssim: float
+    ssim_paper: float
+
+
+def score_pair(pred: np.ndarray, gt: np.ndarray, mask: np.ndarray | None) -> dict[str, float]:
+    """All metrics of one HxWx3 prediction against its HxWx3 target (mask HxW or None)."""
+    pred = np.clip(pred, 0.0, 1.0)
+    return {
+        "psnr": psnr(pred, gt),
+        "psnr_masked": psnr(pred, gt, mask) if mask is not None and mask.any() else psnr(pred, gt),
+        "ssim": ssim(pred, gt),
+        "ssim_paper": ssim_paper(pred, gt),
+    }
+
+
+def _name(sample: dict[str, Any], i: int) -> str:
+    meta = sample.get("meta") or {}
+    if isinstance(meta, dict):
+        parts = [str(meta[k]) for k in ("sequence", "frame", "motion") if k in meta]
+        if parts:
+            return "/".join(parts)
+    return f"pair{i:04d}"
+
+
+def evaluate(samples: Iterable[dict[str, Any]], methods: Sequence[Method], limit: int = 0,
+             progress: bool = False) -> list[PairScore]:
+    """Score every method on every sample (rsfix contract: rs [2,3,H,W], gs [3,H,W], mask [1,H,W])."""
+    bar = None
+    if progress:
+        import sys
+
+        from tqdm import tqdm
+
+        bar = tqdm(desc="eval", unit="pair", file=sys.stderr, total=limit or None)
+    scores: list[PairScore] = []
+    try:
+        for i, sample in enumerate(samples):
+            if limit and i >= limit:
+                break
+            gt = _hwc(sample["gs"])
+            mask = sample["mask"][0].numpy() > 0.5 if "mask" in sample else None
+            for m in methods:
+                s = score_pair(m.predict(sample["rs"]), gt, mask)
+                scores.append(PairScore(pair=_name(sample, i), method=m.name, **s))
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    return scores
+
+
+def summarize(scores: Sequence[PairScore]) -> dict[str, dict[str, float]]:
+    """Per method: the mean of each metric over pairs (inf PSNRs of perfect pairs are skipped) and 'pairs'."""
+    out: dict[str, dict[str, float]] = {}
+    for name in dict.fromkeys(s.method for s in scores):
+        rows = [s for s in scores if s.method == name]
+        res: dict[str, float] = {"pairs": float(len(rows))}
+        for k in METRICS:
+            vals = [getattr(s, k) for s in rows if math.isfinite(getattr(s, k))]
+            res[k] = float(np.mean(vals)) if vals else float("nan")
+        out[name] = res
+    return out
+
+
+def synth_val_samples(n: int, width: int, height: int, motion: str, gamma: float = 1.0) -> Iterable[dict[str, Any]]:
+    """``n`` simulator pairs with the held-out textures ('val') and seeds no training run uses."""
+    from rsfix.data.synth import SynthConfig
+    from rsfix.training.trainer import render_sample
+
+    cfg = SynthConfig(width=width, height=height, gamma=gamma, motion=motion, textures="val")
+    for i in range(n):
+        yield render_sample(VAL_SEED_OFFSET + i, cfg)
+
+
+def folder_samples(root: str) -> Iterable[dict[str, Any]]:
+    """Every pair of a Carla-RS / Fastec-RS / synth folder, full size, in dataset order."""
+    from rsfix.training.trainer import open_dataset
+
+    ds = open_dataset(root)
+    for i in range(len(ds)):  # type: ignore[arg-type]
+        yield ds[i]

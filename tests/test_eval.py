@@ -1,0 +1,135 @@
+"""Evaluation: PSNR / SSIM against hand-computed values, the method runners and ``rsfix eval``."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+from typer.testing import CliRunner
+
+from rsfix.evaluation.evaluate import IdentityMethod, SunetMethod, evaluate, summarize
+from rsfix.evaluation.metrics import C1, C2, paper_window, psnr, ssim, ssim_paper, ssim_paper_map
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """One torch thread: on a shared 2-core machine two OpenMP threads spin-wait against
+    other processes and these tests run ~8x slower (measured 228 s vs 28 s)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+def test_psnr_unmasked_and_masked_like_crm() -> None:
+    gt = np.full((4, 6, 3), 0.5)
+    pred = gt + 0.1
+    assert psnr(pred, gt) == pytest.approx(20.0)  # 10 log10(1 / 0.01)
+    mask = np.zeros((4, 6), bool)
+    mask[:, :3] = True
+    pred[:, 3:] = 0.5 + 0.3  # a larger error outside the mask
+    assert psnr(pred, gt, mask) == pytest.approx(20.0)
+    assert psnr(pred, gt) == pytest.approx(10 * np.log10(1 / ((0.01 + 0.09) / 2)))
+    assert psnr(gt, gt) == float("inf")
+
+
+def _luminance(a: float, b: float) -> float:
+    """SSIM of two constant images: only the luminance term differs from 1."""
+    return (2 * a * b + C1) / (a * a + b * b + C1)
+
+
+def test_scikit_image_ssim_of_constant_images_is_the_luminance_term() -> None:
+    a, b = np.full((16, 16, 3), 0.2), np.full((16, 16, 3), 0.6)
+    assert ssim(a, b) == pytest.approx(_luminance(0.2, 0.6), rel=1e-9)
+    assert ssim(a, a) == pytest.approx(1.0)
+
+
+def test_paper_window_is_centred_at_5_5() -> None:
+    w = paper_window()
+    assert w.shape == (11, 11) and w.sum() == pytest.approx(1.0)
+    assert w[5, 5] == pytest.approx(w[6, 6]) and w[5, 5] == pytest.approx(w.max())
+    assert w[0, 0] < w[10, 10]  # the window leans toward the bottom-right
+
+
+def test_paper_ssim_matches_a_torch_conv_reference_with_zero_padding() -> None:
+    rng = np.random.default_rng(0)
+    a, b = rng.random((20, 24, 3)), rng.random((20, 24, 3))
+    w = torch.from_numpy(paper_window())[None, None].repeat(3, 1, 1, 1)
+    x, y = (torch.from_numpy(v).permute(2, 0, 1)[None] for v in (a, b))
+    f = lambda t: F.conv2d(t, w, padding=5, groups=3)  # noqa: E731 - zero padding, like the official code
+    mx, my = f(x), f(y)
+    sxx, syy, sxy = f(x * x) - mx**2, f(y * y) - my**2, f(x * y) - mx * my
+    ref = ((2 * mx * my + C1) * (2 * sxy + C2)) / ((mx**2 + my**2 + C1) * (sxx + syy + C2))
+    assert np.allclose(ssim_paper_map(a, b), ref[0].permute(1, 2, 0).numpy(), atol=1e-10)
+    assert ssim_paper(a, b) == pytest.approx(float(ref.mean()))
+
+
+def test_paper_ssim_of_constant_images_is_the_luminance_term_away_from_the_border() -> None:
+    a, b = np.full((32, 32, 3), 0.2), np.full((32, 32, 3), 0.6)
+    m = ssim_paper_map(a, b)
+    assert m[8:-8, 8:-8] == pytest.approx(np.full((16, 16, 3), _luminance(0.2, 0.6)), rel=1e-9)
+    assert ssim_paper(a, a) == pytest.approx(1.0)  # identical images: 1 everywhere, borders included
+
+
+class Pairs(torch.utils.data.Dataset):
+    """Two tiny pairs (50 x 70, not multiples of 16); GT = frame 2 for the first one."""
+
+    def __init__(self) -> None:
+        g = torch.Generator().manual_seed(0)
+        rs = torch.rand(2, 2, 3, 50, 70, generator=g)
+        self.items = [
+            {"rs": rs[0], "gs": rs[0, 1].clone(), "mask": torch.ones(1, 50, 70)},
+            {"rs": rs[1], "gs": (rs[1, 1] * 0.5).clone(), "mask": torch.ones(1, 50, 70)},
+        ]
+
+    def __len__(self) -> int:
+        return 2
+
+    def __getitem__(self, i: int) -> dict:
+        return self.items[i]
+
+
+def test_evaluate_scores_identity_and_sunet_at_any_size(tmp_path: Path) -> None:
+    from rsfix.model import SUNet
+    from rsfix.model.checkpoint import save_safetensors
+
+    torch.manual_seed(0)
+    save_safetensors(SUNet().state_dict(), tmp_path / "w.safetensors", dtype=torch.float16)
+    sunet = SunetMethod(tmp_path / "w.safetensors")
+    assert sunet.predict(Pairs()[0]["rs"]).shape == (50, 70, 3)
+    scores = evaluate(Pairs(), [IdentityMethod(), sunet])
+    assert [(s.pair, s.method) for s in scores] == [("pair0000", "identity"), ("pair0000", "sunet"),
+                                                   ("pair0001", "identity"), ("pair0001", "sunet")]
+    assert scores[0].psnr == float("inf") and scores[0].ssim == pytest.approx(1.0)
+    summary = summarize(scores)
+    # The perfect pair's inf PSNR is left out of the mean; SSIM averages both pairs.
+    assert summary["identity"]["psnr"] == pytest.approx(scores[2].psnr)
+    assert summary["identity"]["ssim"] == pytest.approx((1.0 + scores[2].ssim) / 2)
+    assert summary["identity"]["pairs"] == 2
+
+
+def test_cli_eval_on_synth_val_json_and_csv(tmp_path: Path) -> None:
+    from rsfix.cli.main import app
+
+    csv = tmp_path / "pairs.csv"
+    res = CliRunner().invoke(app, ["eval", "--synth-val", "1", "--synth-width", "64", "--synth-height", "48",
+                                   "--method", "flow", "--json", "--csv", str(csv), "-q"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert set(out["methods"]) == {"identity", "flow"}
+    assert out["methods"]["flow"]["psnr"] > out["methods"]["identity"]["psnr"]  # the flow method corrects RS
+    lines = csv.read_text().splitlines()
+    assert lines[0] == "pair,method,psnr,psnr_masked,ssim,ssim_paper" and len(lines) == 3
+
+
+def test_cli_eval_needs_data_and_weights() -> None:
+    from rsfix.cli.main import app
+
+    runner = CliRunner()
+    res = runner.invoke(app, ["eval", "--method", "flow"])
+    assert res.exit_code == 1 and res.stderr == "rsfix: error: pass exactly one of --data DIR or --synth-val N\n"
+    res = runner.invoke(app, ["eval", "--method", "sunet", "--synth-val", "1"])
+    assert res.exit_code == 1 and "--weights" in res.stderr and res.stdout == ""
