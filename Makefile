@@ -21,6 +21,7 @@ test: setup
 	$(PY) -m pytest -q -n 2
 
 demo: setup
+	mkdir -p demo-out
 	$(VENV)/bin/rsfix correct samples/rs_sample.mp4 -o demo-out/corrected.mp4 --force
 	$(PY) scripts/before_after.py samples/rs_sample.mp4 demo-out/corrected.mp4 \
 		--truth samples/gs_sample.mp4 -o demo-out/before_after.png
