@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import functools
+from enum import Enum
 from typing import Any, Callable, NoReturn, TypeVar
 
 import typer
@@ -9,6 +10,15 @@ import typer
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
+
+
+class Precision(str, Enum):
+    """Numeric precision of a model run (auto: the fastest that keeps quality on the device)."""
+
+    auto = "auto"
+    fp32 = "fp32"
+    bf16 = "bf16"
+    fp16 = "fp16"
 
 
 class UserError(Exception):

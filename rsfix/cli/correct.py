@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Optional
 
 import typer
 
-from rsfix.cli.common import UserError, cli_errors
+from rsfix.cli.common import Precision, UserError, cli_errors
 from rsfix.pipeline.scan import Scan
 
 if TYPE_CHECKING:
@@ -31,13 +31,6 @@ class Method(str, Enum):
 class Target(str, Enum):
     first = "first"
     middle = "middle"
-
-
-class Precision(str, Enum):
-    auto = "auto"
-    fp32 = "fp32"
-    bf16 = "bf16"
-    fp16 = "fp16"
 
 
 P_METHOD, P_COMPUTE, P_ENCODE, P_OUTPUT = "Method", "Compute", "Encoding", "Output and reporting"

@@ -7,7 +7,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from rsfix.cli.common import UserError, cli_errors
+from rsfix.cli.common import Precision, UserError, cli_errors
 
 DATA = "Data"
 OPT = "Optimisation"
@@ -26,13 +26,6 @@ class Schedule(str, Enum):
     constant = "constant"
     cosine = "cosine"
     step = "step"
-
-
-class Precision(str, Enum):
-    auto = "auto"
-    fp32 = "fp32"
-    bf16 = "bf16"
-    fp16 = "fp16"
 
 
 def train_command(
