@@ -1,25 +1,33 @@
 """Fast SUNet inference: device and precision choice, and a runner for frames of any size.
 
 On CPUs with AMX the fast path runs the network in bfloat16 on channels-last tensors
-(convolutions ~10x faster than float32) with the banded cost volume of
-:mod:`rsfix.ops.fast`; the forward splat keeps float32 positions and accumulation.
-See docs/performance.md for the measured effect of each choice.
+(convolutions ~7x faster than float32), with ReLU and residual adds fused into the
+convolutions (:mod:`rsfix.model.fused`), the banded cost volume and the tiled forward splat
+of :mod:`rsfix.ops.fast`. See docs/performance.md for the measured effect of each choice.
 """
 from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import torch
 import torch.nn.functional as F
 
+from rsfix.model.fused import fuse_for_inference, fusion_available
 from rsfix.model.sunet import REFERENCE_OPS, SUNet, SUNetOps
-from rsfix.ops import InputPadder, forward_splat
-from rsfix.ops.fast import cost_pair_fast
+from rsfix.ops import InputPadder
+from rsfix.ops.fast import cost_pair_fast, forward_splat_tiled
 
 PRECISIONS = {"fp32": torch.float32, "bf16": torch.bfloat16, "fp16": torch.float16}
-FAST_OPS = SUNetOps(cost_pair=cost_pair_fast, splat=forward_splat)
+
+
+def fast_ops(dtype: torch.dtype) -> SUNetOps:
+    """The optimised path's operations for a network running in ``dtype``: banded cost volume,
+    tiled forward splat with its tile products in bfloat16 when the network is (AMX), else float32."""
+    matmul = torch.bfloat16 if dtype == torch.bfloat16 else torch.float32
+    return SUNetOps(cost_pair=cost_pair_fast, splat=partial(forward_splat_tiled, matmul_dtype=matmul))
 
 
 @dataclass(frozen=True)
@@ -126,7 +134,11 @@ class SUNetRunner:
         else:
             net = copy.deepcopy(model).to(device=cfg.device, dtype=self.dtype, memory_format=self.memory_format)
         self.net = net.eval()
-        self.ops: SUNetOps = REFERENCE_OPS if self.reference else FAST_OPS
+        # ReLU / residual add inside the convolutions (oneDNN post-ops) on the converted copy.
+        self.fused = 0
+        if not self.reference and cfg.channels_last and fusion_available(self.dtype, cfg.device):
+            self.fused = fuse_for_inference(self.net)
+        self.ops: SUNetOps = REFERENCE_OPS if self.reference else fast_ops(self.dtype)
         self._forward = torch.compile(self.net) if cfg.compile else self.net
 
     @torch.inference_mode()

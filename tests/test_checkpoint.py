@@ -107,3 +107,19 @@ def test_cli_bad_weights_is_one_line_exit_1(tmp_path: Path) -> None:
     assert r.exit_code == 1
     assert r.stderr.count("\n") == 1 and r.stderr.startswith("rsfix: error:")
     assert "Traceback" not in r.output
+
+
+def test_safetensors_whose_header_length_starts_with_0x80_is_still_safetensors(official_weights_path: Path, tmp_path: Path) -> None:
+    # The first byte of a safetensors file is the low byte of its header length; 0x80 is also
+    # the pickle protocol marker. Pad the metadata until that byte is 0x80.
+    model, _ = load_sunet(official_weights_path)
+    sd = model.state_dict()
+    for pad in range(0, 512):
+        out = tmp_path / "m.safetensors"
+        save_safetensors(sd, out, note="x" * pad)
+        if out.read_bytes()[0] == 0x80:
+            break
+    else:
+        pytest.fail("could not make a header length with low byte 0x80")
+    _, info = read_weights(out)
+    assert info.kind == "rsfix-safetensors"

@@ -1,6 +1,8 @@
 """The inference runner: fast path agrees with the float32 reference; any frame size works."""
 from __future__ import annotations
 
+import copy
+
 import pytest
 import torch
 import torch.nn.functional as F
@@ -9,8 +11,10 @@ from skimage.metrics import peak_signal_noise_ratio
 from rsfix.inference import InferenceConfig, SUNetRunner, cpu_has_amx_bf16, select_device, select_precision
 from rsfix.model import SUNet
 from rsfix.model.checkpoint import map_official_state_dict
+from rsfix.model.fused import fuse_for_inference, fusion_available
 from rsfix.model.sunet import cost_pair_reference
-from rsfix.ops.fast import cost_pair_fast
+from rsfix.ops import forward_splat
+from rsfix.ops.fast import cost_pair_fast, forward_splat_tiled
 
 CPU = torch.device("cpu")
 
@@ -78,6 +82,57 @@ def test_fast_cost_pair_equals_reference_in_float32() -> None:
     a, c = torch.randn(2, 2, 24, 9, 13, generator=g)
     for got, want in zip(cost_pair_fast(a, c, 4), cost_pair_reference(a, c, 4)):
         torch.testing.assert_close(got, want, atol=1e-6, rtol=1e-5)
+
+
+def test_fused_blocks_match_eager_and_keep_state_dict_keys(model: SUNet, pair) -> None:
+    from rsfix.model.blocks import ResBlock
+    from rsfix.model.encoder import EncoderStage
+    from rsfix.model.flow_estimator import FlowEstimator
+
+    fast = SUNetRunner(model, InferenceConfig(CPU, "fp32", channels_last=True))
+    if not fusion_available(torch.float32, CPU):  # no oneDNN fused op in this build: runner stays unfused
+        assert fast.fused == 0
+        return
+    blocks = sum(isinstance(m, (ResBlock, EncoderStage, FlowEstimator)) for m in model.modules())
+    assert fast.fused == blocks == 44
+    assert list(fast.net.state_dict()) == list(model.state_dict())
+    assert all(type(m) in (ResBlock, EncoderStage, FlowEstimator) for m in model.modules() if isinstance(m, (ResBlock, EncoderStage, FlowEstimator)))
+    unfused = SUNetRunner(model, InferenceConfig(CPU, "fp32", channels_last=True))
+    unfused.net = copy.deepcopy(model).to(memory_format=torch.channels_last).eval()  # same ops, eager blocks
+    for got, want in zip(fast(*pair), unfused(*pair)):
+        torch.testing.assert_close(got, want, atol=1e-4, rtol=1e-4)
+    assert fuse_for_inference(copy.deepcopy(model)) == blocks
+
+
+def _flows(b: int, h: int, w: int, g: torch.Generator) -> list[torch.Tensor]:
+    """Smooth flow plus per-pixel noise (collisions), a NaN, and a 10x compression towards the
+    centre (thousands of sources per tile: the overflow path)."""
+    smooth = F.interpolate(torch.randn(b, 2, 3, 4, generator=g) * 4, size=(h, w), mode="bilinear", align_corners=False)
+    noisy = smooth + 0.7 * torch.randn(b, 2, h, w, generator=g)
+    noisy[0, 0, 1, 2] = float("nan")
+    ys, xs = torch.meshgrid(torch.arange(h, dtype=torch.float32), torch.arange(w, dtype=torch.float32), indexing="ij")
+    squeeze = -0.9 * torch.stack([xs - w / 2, ys - h / 2]).expand(b, 2, h, w)
+    return [noisy, squeeze, torch.full((b, 2, h, w), 40.0)]
+
+
+def test_tiled_splat_equals_reference_splat_in_float32() -> None:
+    g = torch.Generator().manual_seed(3)
+    values = torch.rand(2, 5, 21, 35, generator=g)
+    for flow in _flows(2, 21, 35, g):
+        want, want_mask = forward_splat(values, flow)
+        got, mask = forward_splat_tiled(values.contiguous(memory_format=torch.channels_last), flow)
+        torch.testing.assert_close(got, want, atol=2e-6, rtol=1e-5)
+        assert torch.equal(mask, want_mask)
+
+
+def test_tiled_splat_in_bfloat16_is_close() -> None:
+    g = torch.Generator().manual_seed(4)
+    values = torch.rand(1, 40, 24, 32, generator=g)
+    for flow in _flows(1, 24, 32, g)[:2]:
+        want, want_mask = forward_splat(values, flow)
+        got, mask = forward_splat_tiled(values.bfloat16(), flow, matmul_dtype=torch.bfloat16)
+        assert got.dtype == torch.bfloat16 and torch.equal(mask.float(), want_mask)
+        assert (got.float() - want).abs().max() < 0.02  # values in [0, 1]; bf16 keeps ~3 digits
 
 
 def test_select_device() -> None:

@@ -164,10 +164,11 @@ def _read_safetensors(path: Path) -> tuple[dict[str, torch.Tensor], dict[str, st
 def _kind(path: Path) -> str:
     with open(path, "rb") as f:
         head = f.read(16)
-    if head[:2] == b"PK" or head[:1] == b"\x80":
-        return "official-pth"
+    # safetensors first: its 8-byte little-endian header length may itself start with 0x80.
     if len(head) >= 9 and head[8:9] == b"{":
         return "rsfix-safetensors"
+    if head[:2] == b"PK" or head[:1] == b"\x80":
+        return "official-pth"
     if path.suffix == ".safetensors":
         return "rsfix-safetensors"
     if path.suffix in (".pth", ".pt"):

@@ -58,9 +58,13 @@ class GSDecoder(nn.Module):
         prev: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None,
     ) -> DecoderOutput:
         """f1, f2: [B, C, h, w] features of each stream forward-warped to GS time."""
-        in1, in2 = (f1, f2) if prev is None else (torch.cat([f1, prev[0]], 1), torch.cat([f2, prev[1]], 1))
-        x1, x2 = self.stream_res(in1), self.stream_res(in2)
-        im1, im2 = self.stream_head(x1), self.stream_head(x2)
+        b = f1.shape[0]
+        # The stream branches share their weights: run them as one batch (half the calls,
+        # larger convolutions). Batch slices are contiguous in NCHW and channels_last alike.
+        both = torch.cat([f1, f2], 0) if prev is None else torch.cat([torch.cat([f1, prev[0]], 1), torch.cat([f2, prev[1]], 1)], 0)
+        x12 = self.stream_res(both)
+        im12 = self.stream_head(x12)
+        (x1, x2), (im1, im2) = x12.split(b), im12.split(b)
         fused_in = [im1, im2, f1, f2] if prev is None else [im1, im2, f1, f2, prev[2]]
         xm = self.fused_res(torch.cat(fused_in, 1))
         imm = self.fused_head(xm)

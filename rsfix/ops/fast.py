@@ -11,6 +11,7 @@ import torch
 import torch.nn.functional as F
 
 from rsfix.model.blocks import LEAKY_SLOPE
+from rsfix.ops.splat import EPS, RADIUS, SIGMA2, axis_taps, window_start
 
 
 def cost_volume_banded(f1: torch.Tensor, f2: torch.Tensor, max_displacement: int = 4) -> torch.Tensor:
@@ -79,3 +80,144 @@ def cost_pair_fast(a: torch.Tensor, c: torch.Tensor, max_displacement: int) -> t
     """
     fwd = F.leaky_relu(cost_volume_banded(a, c, max_displacement), LEAKY_SLOPE)
     return fwd, reverse_cost_volume(fwd, max_displacement)
+
+
+# ----------------------------------------------------------------------------- forward splat
+SPLAT_TILE = 8  # source tile side: an 8x8 tile's windows cover a 12x12 output tile
+SPLAT_TILE_CAPACITY = 1.5  # sources per tile handled by the matrix product, in units of T*T
+SPLAT_CHUNK_BYTES = 4 << 20  # left-matrix buffer per chunk of tiles
+
+
+def _itemsize(dtype: torch.dtype) -> int:
+    """Bytes per element of ``dtype``."""
+    return torch.empty((), dtype=dtype).element_size()
+
+
+def _tile_overlap_add(tiles: torch.Tensor, b: int, nty: int, ntx: int) -> torch.Tensor:
+    """Sum output tiles [b * nty * ntx, O*O, C] (O = T + 2r, tile (ty, tx) at origin (T ty, T tx))
+    into a canvas [b, (nty + 1) T, (ntx + 1) T, C] float32 (channels last)."""
+    t, k = SPLAT_TILE, 2 * RADIUS + 1
+    o, e = t + k - 1, k - 1
+    c = tiles.shape[-1]
+    tiles = tiles.reshape(b, nty, ntx, o, o, c)
+    canvas = torch.empty((b, nty + 1, t, ntx + 1, t, c), dtype=torch.float32, device=tiles.device)
+    canvas[:, nty].zero_()
+    canvas[:, :, :, ntx].zero_()
+    cv = canvas.permute(0, 1, 3, 2, 4, 5)  # [b, nty + 1, ntx + 1, T, T, C]: view, so += writes the canvas
+    # An output tile is its own T x T block plus e rows/columns spilling into the next tiles;
+    # the own blocks tile the canvas but for its last tile row and column (zeroed above).
+    cv[:, :nty, :ntx] = tiles[:, :, :, :t, :t]
+    cv[:, 1:, :ntx, :e] += tiles[:, :, :, t:, :t]
+    cv[:, :nty, 1:, :, :e] += tiles[:, :, :, :t, t:]
+    cv[:, 1:, 1:, :e, :e] += tiles[:, :, :, t:, t:]
+    return canvas.reshape(b, (nty + 1) * t, (ntx + 1) * t, c)
+
+
+def forward_splat_tiled(
+    values: torch.Tensor, flow: torch.Tensor, matmul_dtype: torch.dtype | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`rsfix.ops.forward_splat` (same window, weights and mask) as tiled matrix products.
+
+    A scatter of ``C + 1`` values per tap (25 taps) is slow on CPU: random access, one
+    element at a time. Here sources are grouped by the 8x8 tile of their window's first
+    pixel (one sort), and each tile becomes one small dense product
+    ``[S sources, 12*12 targets]^T @ [S sources, C + 1]``. The weights are separable, so a
+    source's row of the left matrix is the outer product of its 5 y-weights placed at its
+    window's row in a 12-vector and its 5 x-weights likewise: no scatter of channels and no
+    scatter of 25 weights, just two 5-element writes per source and one broadcast
+    multiply. The right matrix holds the source values plus a column of ones (the weight
+    sum). Output tiles overlap by 4 pixels and are summed into a canvas. A tile takes up
+    to 1.5 x 64 sources (real flows rarely exceed ~1.3 x); the rest (strong compression)
+    go through a row-wise scatter, so any flow gives the right answer.
+
+    Inference only (no gradient). Positions and weights are computed in float32; the
+    tile products run in ``matmul_dtype`` (default float32: equal to the reference up to
+    float rounding; bfloat16 rounds weights, values and per-tile sums, ~0.3 % relative
+    error, for AMX speed); the overlap-add and the division are float32.
+
+    Args:
+        values: [B, C, H, W] any dtype and memory format.
+        flow: [B, 2, H, W] pixels, channel 0 = x.
+        matmul_dtype: dtype of the tile products (None: float32).
+
+    Returns:
+        warped [B, C, H, W] in ``values.dtype`` (channels_last) and mask [B, 1, H, W].
+    """
+    if values.dim() != 4 or flow.dim() != 4 or flow.shape[1] != 2 or flow.shape[0] != values.shape[0] or flow.shape[2:] != values.shape[2:]:
+        raise ValueError(f"forward_splat needs values [B, C, H, W] and flow [B, 2, H, W] of one size, got {tuple(values.shape)} and {tuple(flow.shape)}")
+    mm = matmul_dtype or torch.float32
+    b, c, h, w = values.shape
+    dev = values.device
+    t, k = SPLAT_TILE, 2 * RADIUS + 1
+    o, e = t + k - 1, k - 1
+    n = b * h * w
+    flow = flow.float()
+    ys, xs = torch.meshgrid(torch.arange(h, device=dev, dtype=torch.float32), torch.arange(w, device=dev, dtype=torch.float32), indexing="ij")
+    qx = (xs.unsqueeze(0) + flow[:, 0]).reshape(-1)
+    qy = (ys.unsqueeze(0) + flow[:, 1]).reshape(-1)
+    _, vx, dx2 = axis_taps(qx, w)
+    _, vy, dy2 = axis_taps(qy, h)
+    wx = torch.exp(dx2 * (-0.5 / SIGMA2)) * vx  # [5, N]
+    wy = torch.exp(dy2 * (-0.5 / SIGMA2)) * vy
+    # Window origin in a plane shifted by e, so every origin whose window can touch the
+    # image (-e <= lo <= size - 1) is >= 0; the other sources add nothing.
+    finite = torch.isfinite(qx) & torch.isfinite(qy)
+    ox = (window_start(torch.where(finite, qx, 0.0)) + e).clamp_(0, w + e - 1).long()
+    oy = (window_start(torch.where(finite, qy, 0.0)) + e).clamp_(0, h + e - 1).long()
+    # (A clamped origin only moves windows whose every tap has weight 0 already.)
+    nty, ntx = -(-(h + e) // t), -(-(w + e) // t)
+    nt = b * nty * ntx
+    tile = (torch.arange(b, device=dev).repeat_interleave(h * w) * nty + oy // t) * ntx + ox // t
+    tile, src = torch.sort(tile, stable=True)
+    rank = torch.arange(n, device=dev) - torch.searchsorted(tile, tile)
+    cap = min(int(rank.max()) + 1, int(SPLAT_TILE_CAPACITY * t * t))
+    inside = rank < cap
+    # Overflow sources write to a spare tile (index nt) that is never read.
+    tslot = torch.where(inside, tile, nt)
+    rslot = torch.where(inside, rank, 0)
+    oy, ox = oy[src], ox[src]
+
+    # Right matrices [nt, cap, C+1]: tile j's sources in rank order, zero rows after them.
+    right = torch.zeros((nt + 1, cap, c + 1), dtype=mm, device=dev)
+    rows = right.view(-1, c + 1)
+    slot = tslot * cap + rslot
+    rows[:, :c].index_put_((slot,), values.permute(0, 2, 3, 1).reshape(n, c).index_select(0, src).to(mm))
+    rows[:, c].index_fill_(0, slot, 1.0)
+    # Left matrices [nt, O, O, cap] = outer product of each source's y-weights (at rows
+    # ly..ly+4 of the output tile) and x-weights; sources (cap) innermost, so the broadcast
+    # multiply is contiguous and the product needs no transpose.
+    k_ar = torch.arange(k, device=dev)
+    ycol = torch.zeros((nt + 1, o, cap), dtype=mm, device=dev)
+    xcol = torch.zeros((nt + 1, o, cap), dtype=mm, device=dev)
+    # Flat indices (one 1-D index_put each): element (tile, ly + ky, rank) of [nt + 1, O, cap].
+    first_y = ((tslot * o + oy % t) * cap + rslot).unsqueeze(0) + (k_ar * cap).unsqueeze(1)  # [5, N]
+    first_x = ((tslot * o + ox % t) * cap + rslot).unsqueeze(0) + (k_ar * cap).unsqueeze(1)
+    ycol.view(-1).index_put_((first_y.view(-1),), wy[:, src].to(mm).view(-1))
+    xcol.view(-1).index_put_((first_x.view(-1),), wx[:, src].to(mm).view(-1))
+    tiles = torch.empty((nt, o * o, c + 1), dtype=mm, device=dev)
+    # In chunks of tiles: the left matrices are 216 values per source, and a buffer reused
+    # across chunks stays in cache and below glibc's mmap threshold (fresh mmap'd memory
+    # page-faults on first touch, which costs as much as the multiply here).
+    chunk = max(1, SPLAT_CHUNK_BYTES // (o * o * cap * _itemsize(mm)))
+    buf = torch.empty((min(chunk, nt), o, o, cap), dtype=mm, device=dev)
+    for a0 in range(0, nt, chunk):
+        a1 = min(a0 + chunk, nt)
+        left = torch.mul(ycol[a0:a1].unsqueeze(2), xcol[a0:a1].unsqueeze(1), out=buf[: a1 - a0])
+        torch.bmm(left.view(a1 - a0, o * o, cap), right[a0:a1], out=tiles[a0:a1])
+    canvas = _tile_overlap_add(tiles, b, nty, ntx)  # [b, Hc, Wc, C+1] float32
+
+    if not bool(inside.all()):  # sources beyond a tile's capacity: exact row-wise scatter
+        hc, wc = canvas.shape[1:3]
+        flat = canvas.view(-1, c + 1)
+        over = src[~inside]
+        base = (over // (h * w)) * (hc * wc) + oy[~inside] * wc + ox[~inside]
+        vals = torch.cat([values.permute(0, 2, 3, 1).reshape(n, c)[over].float(), flat.new_ones((over.numel(), 1))], 1)
+        for ky in range(k):
+            for kx in range(k):
+                idx = (base + ky * wc + kx).unsqueeze(1).expand(-1, c + 1)
+                flat.scatter_add_(0, idx, vals * (wy[ky, over] * wx[kx, over]).unsqueeze(1))
+    full = canvas[:, e : e + h, e : e + w]  # canvas pixel = output pixel + e
+    num, den = full[..., :c], full[..., c:]
+    out = (num / (den + EPS)).to(values.dtype).permute(0, 3, 1, 2)
+    mask = (den > 0).to(values.dtype).permute(0, 3, 1, 2)
+    return out, mask

@@ -8,7 +8,12 @@ SIGMA2 = 0.5
 EPS = 1e-8
 
 
-def _axis_taps(q: torch.Tensor, size: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def window_start(q: torch.Tensor) -> torch.Tensor:
+    """First candidate target index ``int(q - r + 0.5)`` (truncated toward zero) for finite q, as float."""
+    return torch.trunc(q - RADIUS + 0.5)
+
+
+def axis_taps(q: torch.Tensor, size: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Candidate target indices along one axis for every source position.
 
     Args:
@@ -24,7 +29,7 @@ def _axis_taps(q: torch.Tensor, size: int) -> tuple[torch.Tensor, torch.Tensor, 
     """
     finite = torch.isfinite(q)
     qs = torch.where(finite, q, torch.zeros_like(q))
-    lo = torch.trunc(qs - RADIUS + 0.5)
+    lo = window_start(qs)
     hi = torch.trunc(qs + RADIUS + 0.5)
     k = torch.arange(2 * RADIUS + 1, device=q.device, dtype=q.dtype).unsqueeze(1)
     cand = lo.unsqueeze(0) + k
@@ -66,8 +71,8 @@ def forward_splat(values: torch.Tensor, flow: torch.Tensor) -> tuple[torch.Tenso
     )
     qx = (xs.unsqueeze(0) + flow[:, 0]).reshape(-1)  # [B*H*W]
     qy = (ys.unsqueeze(0) + flow[:, 1]).reshape(-1)
-    ix, vx, dx2 = _axis_taps(qx, w)
-    iy, vy, dy2 = _axis_taps(qy, h)
+    ix, vx, dx2 = axis_taps(qx, w)
+    iy, vy, dy2 = axis_taps(qy, h)
     base = (torch.arange(b, device=dev) * (h * w)).repeat_interleave(h * w)  # [B*H*W]
 
     n = b * h * w
