@@ -26,6 +26,7 @@ class Method(str, Enum):
     auto = "auto"
     sunet = "sunet"
     flow = "flow"
+    hybrid = "hybrid"
 
 
 class Target(str, Enum):
@@ -36,7 +37,7 @@ class Target(str, Enum):
 P_METHOD, P_COMPUTE, P_ENCODE, P_OUTPUT = "Method", "Compute", "Encoding", "Output and reporting"
 
 # Options shared by `correct` and `frames` (typer reads them from the signature).
-MethodOpt = Annotated[Method, typer.Option("--method", "-m", help="sunet (learned), flow (optical flow, no weights), or auto: SUNet when --weights is given or the shipped model measured better, else flow.", rich_help_panel=P_METHOD)]
+MethodOpt = Annotated[Method, typer.Option("--method", "-m", help="sunet (learned), flow (optical flow, no weights), hybrid (flow refined by a small network; --weights or the shipped rsfix-hybrid.safetensors), or auto: SUNet when --weights is given or the shipped model measured better, else hybrid when its shipped weights measured better than flow, else flow.", rich_help_panel=P_METHOD)]
 WeightsOpt = Annotated[Optional[Path], typer.Option("--weights", "-w", help="Official pre_net_G.pth or rsfix .safetensors (default: the shipped model).", rich_help_panel=P_METHOD)]
 ScanOpt = Annotated[Scan, typer.Option("--scan", help="Sensor readout direction; frames are turned so the model sees top-to-bottom, and turned back.", rich_help_panel=P_METHOD)]
 ReadoutOpt = Annotated[float, typer.Option("--readout", help="Readout time as a fraction of the frame period, 0 <= r <= 1 (flow method; SUNet is trained for 1.0).", rich_help_panel=P_METHOD)]
@@ -97,6 +98,37 @@ def _shipped_model_preferred() -> tuple[Path | None, bool]:
     return path, meta.get("auto_method") == "sunet"
 
 
+HYBRID_WEIGHTS_NAME = "rsfix-hybrid.safetensors"
+
+
+def shipped_hybrid_weights() -> tuple[Path | None, bool]:
+    """(shipped hybrid weights or None, whether their metadata says auto_method=hybrid)."""
+    path = Path(__file__).resolve().parents[2] / "weights" / HYBRID_WEIGHTS_NAME
+    if not path.is_file():
+        return None, False
+    from safetensors import safe_open
+
+    with safe_open(str(path), framework="pt") as f:
+        meta = f.metadata() or {}
+    return path, meta.get("auto_method") == "hybrid"
+
+
+def _build_hybrid(s: Settings, weights: Path | None) -> tuple["Corrector", dict[str, Any]]:
+    if s.readout != 1.0 or s.target is not Target.first:
+        raise UserError("the hybrid network is trained for --readout 1.0 and --target first only; use --method flow for other values")
+    if weights is None:
+        weights, _ = shipped_hybrid_weights()
+        if weights is None:
+            raise UserError(f"--method hybrid needs --weights PATH (no shipped weights/{HYBRID_WEIGHTS_NAME})")
+    from rsfix.hybrid.corrector import HybridCorrector, load_hybrid
+
+    try:
+        net, _ = load_hybrid(weights, device="cpu")
+    except (FileNotFoundError, ValueError) as e:
+        raise UserError(str(e)) from None
+    return HybridCorrector(net), {"method": "hybrid", "weights": str(weights), "device": "cpu"}
+
+
 def build_corrector(s: Settings) -> tuple["Corrector", dict[str, Any]]:
     """The corrector the settings ask for, and a description for the summary."""
     method = s.method
@@ -106,8 +138,16 @@ def build_corrector(s: Settings) -> tuple["Corrector", dict[str, Any]]:
             method = Method.sunet
         else:
             shipped, preferred = _shipped_model_preferred()
-            method = Method.sunet if preferred and s.readout == 1.0 and s.target is Target.first else Method.flow
-            weights = shipped if method is Method.sunet else None
+            learned_ok = s.readout == 1.0 and s.target is Target.first
+            hybrid, hybrid_preferred = shipped_hybrid_weights()
+            if preferred and learned_ok:
+                method, weights = Method.sunet, shipped
+            elif hybrid_preferred and learned_ok:
+                method, weights = Method.hybrid, hybrid
+            else:
+                method, weights = Method.flow, None
+    if method is Method.hybrid:
+        return _build_hybrid(s, weights)
     if method is Method.flow:
         from rsfix.flowmethod import FlowCorrector, FlowMethodConfig
 

@@ -14,6 +14,7 @@ from rsfix.cli.common import UserError, cli_errors
 class EvalMethod(str, Enum):
     sunet = "sunet"
     flow = "flow"
+    hybrid = "hybrid"
     identity = "identity"
 
 
@@ -38,6 +39,7 @@ def _table(summary: dict[str, dict[str, float]], title: str) -> None:
 def eval_command(
     method: Annotated[Optional[list[EvalMethod]], typer.Option("--method", "-m", help="Methods to score (repeatable); identity is always reported.")] = None,
     weights: Annotated[Optional[Path], typer.Option("--weights", "-w", help="SUNet weights (.safetensors or official .pth) for --method sunet.")] = None,
+    hybrid_weights: Annotated[Optional[Path], typer.Option("--hybrid-weights", help="Hybrid weights for --method hybrid (default: the shipped weights/rsfix-hybrid.safetensors).")] = None,
     data: Annotated[Optional[Path], typer.Option("--data", help="Carla-RS / Fastec-RS / synth folder (full-size pairs).")] = None,
     synth_val: Annotated[int, typer.Option(help="Render N held-out simulator pairs (textures='val', unseen seeds).")] = 0,
     motion: Annotated[ValMotion, typer.Option(help="Camera motion of --synth-val pairs.")] = ValMotion.smooth,
@@ -58,6 +60,14 @@ def eval_command(
         raise UserError("--method sunet needs --weights PATH")
     if weights is not None and not weights.is_file():
         raise UserError(f"{weights}: no such weights file")
+    if EvalMethod.hybrid in methods and hybrid_weights is None:
+        from rsfix.cli.correct import shipped_hybrid_weights
+
+        hybrid_weights = shipped_hybrid_weights()[0]
+        if hybrid_weights is None:
+            raise UserError("--method hybrid needs --hybrid-weights PATH (no shipped weights/rsfix-hybrid.safetensors)")
+    if hybrid_weights is not None and not hybrid_weights.is_file():
+        raise UserError(f"{hybrid_weights}: no such weights file")
     if data is not None and not data.is_dir():
         raise UserError(f"{data}: no such data folder")
     if csv is not None and not csv.parent.is_dir():
@@ -76,6 +86,15 @@ def eval_command(
         raise UserError(str(e)) from None
     if EvalMethod.flow in methods:
         runners.append(FlowMethod(readout))
+    if EvalMethod.hybrid in methods:
+        if readout != 1.0:
+            raise UserError("the hybrid network is trained for --readout 1.0 only")
+        from rsfix.evaluation.evaluate import HybridMethod
+
+        try:
+            runners.append(HybridMethod(hybrid_weights))
+        except ValueError as e:
+            raise UserError(str(e)) from None
     if data is not None:
         samples = folder_samples(str(data))
         title = str(data)

@@ -1,4 +1,4 @@
-"""Evaluate correction methods on RS/GS pairs: SUNet, the optical-flow method, identity.
+"""Evaluate correction methods on RS/GS pairs: SUNet, the optical-flow method, the hybrid, identity.
 
 A *method* maps one sample's RS pair ([2, 3, H, W] float RGB [0, 1]) to the predicted GS
 image at the first scanline of the later frame (HxWx3 float RGB [0, 1]). Every pair is
@@ -86,6 +86,27 @@ class SunetMethod:
         x = padder.pad(rs.to(self.device).float())
         out = self.model(x[0:1], x[1:2])
         return _hwc(padder.unpad(out.image)[0].clamp(0, 1))
+
+
+class HybridMethod:
+    """The flow method refined by rsfix's hybrid network (weights file, or a network in memory)."""
+
+    name = "hybrid"
+
+    def __init__(self, weights: str | Path | None = None, net: Any = None) -> None:
+        from rsfix.flowmethod.correct import FlowMethodConfig, make_dis
+        from rsfix.hybrid.corrector import load_hybrid
+
+        if (weights is None) == (net is None):
+            raise ValueError("pass exactly one of weights or net")
+        self.net = load_hybrid(weights)[0] if weights is not None else net.eval()
+        self.cfg = FlowMethodConfig(readout=1.0, target="first")
+        self.dis = make_dis(self.cfg.preset, self.cfg.patch_stride)
+
+    def predict(self, rs: torch.Tensor) -> np.ndarray:
+        from rsfix.hybrid.corrector import predict_float
+
+        return predict_float(self.net, _uint8(rs[0]), _uint8(rs[1]), self.cfg, self.dis)
 
 
 @dataclass

@@ -278,32 +278,121 @@ def _correct(
     g0, g1 = _gray_pair(prev, cur)
     f01, f10 = _dis_flow(dis, g0, g1), _dis_flow(dis, g1, g0)
     t1 = time.perf_counter()
-
-    work = (max(1, round(w / WORK_SCALE)), max(1, round(h / WORK_SCALE)))
-    back, weight, holes = _backward_maps(_resize_flow(f01, work), _resize_flow(f10, work), gamma, tau, cfg.consistency_px, h)
-    grid = _grid(h, w)
-    warped = []
-    for frame, b in zip((prev, cur), back):
-        # uint8 RGBA: cv2.remap's 4-channel path is the fastest; rounding the interpolated
-        # colours to 8 bits costs far less than the method's own error.
-        rgba = cv2.cvtColor(frame, cv2.COLOR_RGB2RGBA)
-        warped.append(_sample(rgba, grid + _resize_flow(b, (w, h))))
+    warped, weight, holes, _ = _warp(prev, cur, f01, f10, gamma, tau, cfg.consistency_px)
     t2 = time.perf_counter()
-
-    w0, w1 = (cv2.resize(wt, (w, h), interpolation=cv2.INTER_LINEAR) for wt in weight)
-    blended = cv2.blendLinear(warped[0], warped[1], w0, w1)  # (w0*a + w1*b) / (w0 + w1)
-    image = cv2.cvtColor(blended, cv2.COLOR_RGBA2RGB)
-    if holes.any():
-        # Scene neither frame saw (beyond the frame edges): Navier-Stokes inpainting beats
-        # stretching the border pixels (+1.3 dB unmasked PSNR at gamma 1, docs/flow-method.md).
-        holes = cv2.resize(holes, (w, h), interpolation=cv2.INTER_NEAREST)
-        image = cv2.inpaint(image, holes, INPAINT_RADIUS, cv2.INPAINT_NS)
+    image, _, _ = _fuse(warped, weight, holes)
     t3 = time.perf_counter()
     if timings is not None:
         timings.flow_ms, timings.warp_ms, timings.fuse_ms = (t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3
     if not want_flow:
         return image, None, None
     return image, displacement_to_target(f01, 0, gamma, tau), displacement_to_target(f10, 1, gamma, tau)
+
+
+def _warp(
+    prev: np.ndarray, cur: np.ndarray, f01: np.ndarray, f10: np.ndarray, gamma: float, tau: float, consistency_px: float
+) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray, list[np.ndarray]]:
+    """Warp both frames to tau (step 3 of the module docstring).
+
+    Args:
+        prev, cur: HxWx3 uint8 RGB RS frames; f01, f10: HxWx2 float32 DIS flows between them.
+        gamma, tau: readout fraction and target time (frame periods).
+        consistency_px: forward-backward threshold in pixels.
+
+    Returns:
+        per frame the HxWx4 uint8 RGBA warped frame, the hxw float32 fusion weights and the
+        hxw uint8 holes on the work grid (see :func:`_backward_maps`), and per frame the HxWx2
+        float32 absolute source coordinates (x, y) of the backward warp.
+    """
+    h, w = cur.shape[:2]
+    work = (max(1, round(w / WORK_SCALE)), max(1, round(h / WORK_SCALE)))
+    back, weight, holes = _backward_maps(_resize_flow(f01, work), _resize_flow(f10, work), gamma, tau, consistency_px, h)
+    grid = _grid(h, w)
+    warped, coords = [], []
+    for frame, b in zip((prev, cur), back):
+        # uint8 RGBA: cv2.remap's 4-channel path is the fastest; rounding the interpolated
+        # colours to 8 bits costs far less than the method's own error.
+        rgba = cv2.cvtColor(frame, cv2.COLOR_RGB2RGBA)
+        coords.append(grid + _resize_flow(b, (w, h)))
+        warped.append(_sample(rgba, coords[-1]))
+    return warped, weight, holes, coords
+
+
+def _fuse(warped: list[np.ndarray], weight: list[np.ndarray], holes: np.ndarray) -> tuple[np.ndarray, list[np.ndarray], np.ndarray]:
+    """Blend the two HxWx4 uint8 warped frames and inpaint the holes (step 4).
+
+    Returns the HxWx3 uint8 RGB image, the two HxW float32 full-resolution weights and the
+    HxW uint8 full-resolution holes.
+    """
+    h, w = warped[0].shape[:2]
+    w0, w1 = (cv2.resize(wt, (w, h), interpolation=cv2.INTER_LINEAR) for wt in weight)
+    blended = cv2.blendLinear(warped[0], warped[1], w0, w1)  # (w0*a + w1*b) / (w0 + w1)
+    image = cv2.cvtColor(blended, cv2.COLOR_RGBA2RGB)
+    holes = cv2.resize(holes, (w, h), interpolation=cv2.INTER_NEAREST)
+    if holes.any():
+        # Scene neither frame saw (beyond the frame edges): Navier-Stokes inpainting beats
+        # stretching the border pixels (+1.3 dB unmasked PSNR at gamma 1, docs/flow-method.md).
+        image = cv2.inpaint(image, holes, INPAINT_RADIUS, cv2.INPAINT_NS)
+    return image, [w0, w1], holes
+
+
+@dataclass
+class FlowParts:
+    """The flow method's intermediate products for one pair (what ``rsfix.hybrid`` refines).
+
+    Attributes:
+        image: HxWx3 float32 RGB [0, 1], exactly :func:`correct_pair_flow_float`'s result.
+        warped: per frame (prev, cur), HxWx3 float32 RGB [0, 1] backward-warped to the target time.
+        weights: per frame, HxW float32 fusion weights (>= 0; the blend is w0 a + w1 b / (w0 + w1)).
+        coords: per frame, HxWx2 float32 absolute source coordinates (x, y) in that RS frame of
+            each target pixel (pixel centres at integers), i.e. the backward warp map.
+        holes: HxW bool, target pixels neither frame sees (inpainted in ``image``).
+        flow_prev, flow_cur: HxWx2 float32 undistortion flows (RS pixel p goes to p + flow(p)).
+    """
+
+    image: np.ndarray
+    warped: list[np.ndarray]
+    weights: list[np.ndarray]
+    coords: list[np.ndarray]
+    holes: np.ndarray
+    flow_prev: np.ndarray
+    flow_cur: np.ndarray
+
+
+def flow_method_parts(
+    prev: np.ndarray, cur: np.ndarray, cfg: FlowMethodConfig = FlowMethodConfig(), dis: cv2.DISOpticalFlow | None = None
+) -> FlowParts:
+    """Run the flow method on one pair (HxWx3 uint8 RGB, top-to-bottom) and keep its intermediates.
+
+    The image is bit-identical to :func:`correct_pair_flow_float` with the same ``cfg``.
+    """
+    _check_frames(prev, cur)
+    h, w = cur.shape[:2]
+    gamma = check_readout(cfg.readout)
+    tau = target_time(cfg.target, gamma, cfg.target_frame)
+    to_float = np.float32(1.0 / 255.0)
+    if gamma == 0.0:
+        image = (cur if cfg.target_frame == 1 else prev).astype(np.float32) * to_float
+        grid = _grid(h, w)
+        zeros = np.zeros((h, w, 2), np.float32)
+        one = np.ones((h, w), np.float32)
+        wts = [one * (cfg.target_frame == 0), one * (cfg.target_frame == 1)]
+        return FlowParts(image, [f.astype(np.float32) * to_float for f in (prev, cur)], wts, [grid, grid.copy()],
+                         np.zeros((h, w), bool), zeros, zeros.copy())
+    dis = make_dis(cfg.preset, cfg.patch_stride) if dis is None else dis
+    g0, g1 = _gray_pair(prev, cur)
+    f01, f10 = _dis_flow(dis, g0, g1), _dis_flow(dis, g1, g0)
+    warped, weight, holes, coords = _warp(prev, cur, f01, f10, gamma, tau, cfg.consistency_px)
+    image, weights, holes = _fuse(warped, weight, holes)
+    return FlowParts(
+        image=image.astype(np.float32) * to_float,
+        warped=[x[..., :3].astype(np.float32) * to_float for x in warped],
+        weights=weights,
+        coords=coords,
+        holes=holes.astype(bool),
+        flow_prev=displacement_to_target(f01, 0, gamma, tau),
+        flow_cur=displacement_to_target(f10, 1, gamma, tau),
+    )
 
 
 def correct_pair_flow_float(

@@ -1,0 +1,114 @@
+"""``--method hybrid`` as a :class:`rsfix.pipeline.types.Corrector`, plus loading its weights.
+
+Each pair runs the flow method (:func:`rsfix.flowmethod.correct.flow_method_parts`, CPU,
+OpenCV) and then :func:`rsfix.hybrid.model.refine` on the whole frame.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import torch
+
+from rsfix.flowmethod.correct import FlowCorrector, FlowMethodConfig, FlowParts, flow_method_parts, make_dis
+from rsfix.hybrid.model import HybridInputs, HybridNet, refine
+from rsfix.pipeline.types import Correction
+
+MODEL_NAME = "rsfix-hybrid-unet"
+
+
+def inputs_from_parts(prev: np.ndarray, cur: np.ndarray, parts: FlowParts, device: torch.device | str = "cpu") -> HybridInputs:
+    """One pair's HybridInputs (batch of 1, whole frame) from its HxWx3 uint8 RGB frames and flow-method parts."""
+    h = cur.shape[0]
+    t = lambda a: torch.from_numpy(np.ascontiguousarray(a)).to(device)  # noqa: E731
+    frames = torch.stack([t(prev), t(cur)]).permute(0, 3, 1, 2).float() / 255.0
+    rows = torch.arange(h, dtype=torch.float32, device=device).div(h).view(1, 1, h, 1).expand(1, 1, h, cur.shape[1])
+    return HybridInputs(
+        frames=frames[None],
+        coords=torch.stack([t(c) for c in parts.coords]).permute(0, 3, 1, 2)[None],
+        warped=torch.stack([t(x) for x in parts.warped]).permute(0, 3, 1, 2)[None],
+        weights=torch.stack([t(x) for x in parts.weights])[None],
+        fused=t(parts.image).permute(2, 0, 1)[None],
+        holes=t(parts.holes.astype(np.float32))[None, None],
+        rows=rows.contiguous(),
+    )
+
+
+def load_hybrid(path: str | Path, device: torch.device | str = "cpu") -> tuple[HybridNet, dict[str, str]]:
+    """HybridNet (fp32, eval mode) and the metadata of a ``.safetensors`` file written by rsfix.hybrid.train.
+
+    Raises FileNotFoundError or ValueError (not a hybrid weights file) with a one-line message.
+    """
+    from safetensors import safe_open
+    from safetensors.torch import load_file
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such weights file")
+    try:
+        with safe_open(str(path), framework="pt") as f:
+            meta = dict(f.metadata() or {})
+        state = load_file(str(path))
+    except Exception as e:  # safetensors raises its own error types for damaged files
+        raise ValueError(f"{path}: not a readable .safetensors file ({type(e).__name__})") from None
+    if meta.get("model") != MODEL_NAME:
+        raise ValueError(f"{path}: not hybrid weights (model={meta.get('model')!r}; expected {MODEL_NAME!r})")
+    widths = tuple(int(x) for x in meta.get("widths", "24,32,48,64").split(","))
+    net = HybridNet(widths)  # type: ignore[arg-type]
+    try:
+        net.load_state_dict({k: v.float() for k, v in state.items()})
+    except RuntimeError as e:
+        raise ValueError(f"{path}: weights do not fit the hybrid network ({str(e).splitlines()[0]})") from None
+    return net.to(device).eval(), meta
+
+
+class HybridCorrector:
+    """Flow method + refinement network. Flows returned with ``want_flow`` are the flow
+    method's (the network's small warp corrections are not included)."""
+
+    name = "hybrid"
+
+    def __init__(self, net: HybridNet, cfg: FlowMethodConfig = FlowMethodConfig(), device: torch.device | str = "cpu",
+                 autocast_bf16: bool = False) -> None:
+        if cfg.target != "first" or cfg.target_frame != 1:
+            raise ValueError("the hybrid network is trained for target='first' of the current frame only")
+        self.net = net.eval()
+        self.cfg = cfg
+        self.device = torch.device(device)
+        self.autocast_bf16 = autocast_bf16
+        self._dis = make_dis(cfg.preset, cfg.patch_stride)
+        self._flow = FlowCorrector(cfg)
+
+    @torch.inference_mode()
+    def correct_pair(self, prev: np.ndarray, cur: np.ndarray, want_flow: bool = False) -> Correction:
+        """One pair of HxWx3 uint8 RGB top-to-bottom frames -> Correction (uint8 RGB image)."""
+        parts = flow_method_parts(prev, cur, self.cfg, self._dis)
+        out = refine(self.net, inputs_from_parts(prev, cur, parts, self.device), self.autocast_bf16)[0]
+        image = (out.clamp(0, 1) * 255.0 + 0.5).to(torch.uint8).permute(1, 2, 0).cpu().numpy()
+        if not want_flow:
+            return Correction(image=np.ascontiguousarray(image))
+        return Correction(image=np.ascontiguousarray(image), flow_prev=parts.flow_prev, flow_cur=parts.flow_cur)
+
+    def correct_batch(self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray], want_flow: bool = False) -> list[Correction]:
+        """Correct N pairs of HxWx3 uint8 RGB top-to-bottom frames; flows only if ``want_flow``."""
+        if len(prev) != len(cur):
+            raise ValueError(f"got {len(prev)} previous frames but {len(cur)} current frames")
+        return [self.correct_pair(p, c, want_flow) for p, c in zip(prev, cur)]
+
+    def correct_first(self, first: np.ndarray, second: np.ndarray, want_flow: bool = False) -> Correction:
+        """A video's frame 0: the plain flow method's time-reversed correction (the network
+        is trained for the later frame's target only)."""
+        return self._flow.correct_first(first, second, want_flow)
+
+
+def predict_float(net: HybridNet, prev: np.ndarray, cur: np.ndarray, cfg: FlowMethodConfig = FlowMethodConfig(),
+                  dis: object | None = None) -> np.ndarray:
+    """HxWx3 float32 RGB [0, 1] hybrid image of one uint8 pair (for evaluation, no 8-bit rounding)."""
+    parts = flow_method_parts(prev, cur, cfg, dis)  # type: ignore[arg-type]
+    with torch.inference_mode():
+        out = refine(net, inputs_from_parts(prev, cur, parts))[0]
+    return out.clamp(0, 1).permute(1, 2, 0).numpy().astype(np.float32)
+
+
+__all__ = ["HybridCorrector", "inputs_from_parts", "load_hybrid", "predict_float", "MODEL_NAME"]
