@@ -262,3 +262,14 @@ def test_version_is_instant_and_help_has_panels() -> None:
     r = invoke("correct", "--help")
     for panel in ("Method", "Compute", "Encoding", "Output and reporting"):
         assert panel in r.stdout
+
+
+def test_threads_option_sets_the_model_threads(clips: dict[str, Path], tmp_path: Path) -> None:
+    before = torch.get_num_threads()
+    try:
+        r = invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "t.mp4"), "--method", "flow", "--threads", "1", "-q")
+        assert r.exit_code == 0, r.output
+        assert torch.get_num_threads() == 1
+        assert len(decode(tmp_path / "t.mp4")[0]) == 8
+    finally:
+        torch.set_num_threads(before)

@@ -44,6 +44,7 @@ ReadoutOpt = Annotated[float, typer.Option("--readout", help="Readout time as a 
 TargetOpt = Annotated[Target, typer.Option("--target", help="Time of the output frame: first or middle scanline of the current frame (middle: flow method only).", rich_help_panel=P_METHOD)]
 DeviceOpt = Annotated[str, typer.Option("--device", help="auto (CUDA, then MPS, then CPU), cpu, cuda, cuda:N, mps.", rich_help_panel=P_COMPUTE)]
 PrecisionOpt = Annotated[Precision, typer.Option("--precision", help="auto: fp16/bf16 on GPU, bf16 on CPUs with AMX, else fp32.", rich_help_panel=P_COMPUTE)]
+ThreadsOpt = Annotated[int, typer.Option("--threads", min=0, help="CPU threads for the model (0: PyTorch's default, one per core). On a machine busy with other jobs, 1 is often faster.", rich_help_panel=P_COMPUTE)]
 BatchOpt = Annotated[str, typer.Option("--batch-size", help="auto or N pairs per forward pass (auto: fills the GPU, halving on out-of-memory; 1 on CPU).", rich_help_panel=P_COMPUTE)]
 SaveFlowOpt = Annotated[bool, typer.Option("--save-flow", help="Also write colour-coded undistortion flows of both frames (into OUTPUT.flow/ unless --flow-dir).", rich_help_panel=P_OUTPUT)]
 FlowDirOpt = Annotated[Optional[Path], typer.Option("--flow-dir", help="Folder for --save-flow (implies it).", rich_help_panel=P_OUTPUT)]
@@ -79,6 +80,7 @@ class Settings:
     pix_fmt: str = "yuv420p"
     fps: str | None = None
     allow_truncated: bool = False
+    threads: int = 0
 
 
 # ---------------------------------------------------------------------------- correctors
@@ -131,6 +133,12 @@ def _build_hybrid(s: Settings, weights: Path | None) -> tuple["Corrector", dict[
 
 def build_corrector(s: Settings) -> tuple["Corrector", dict[str, Any]]:
     """The corrector the settings ask for, and a description for the summary."""
+    if s.threads:
+        import cv2
+        import torch
+
+        torch.set_num_threads(s.threads)
+        cv2.setNumThreads(s.threads)
     method = s.method
     weights = s.weights
     if method is Method.auto:
@@ -437,6 +445,7 @@ def correct(
     device: DeviceOpt = "auto",
     precision: PrecisionOpt = Precision.auto,
     batch_size: BatchOpt = "auto",
+    threads: ThreadsOpt = 0,
     codec: Annotated[str, typer.Option(help="Video encoder (ffmpeg name).", rich_help_panel=P_ENCODE)] = "libx264",
     crf: Annotated[int, typer.Option(help="Constant rate factor (lower = better, 18 ~ visually lossless).", rich_help_panel=P_ENCODE)] = 18,
     preset: Annotated[str, typer.Option(help="Encoder speed preset (x264/x265).", rich_help_panel=P_ENCODE)] = "medium",
@@ -457,7 +466,7 @@ def correct(
     Output frame i is the global-shutter image at the first scanline of input frame i, made from frames (i-1, i); frame 0 comes from the time-reversed pair (1, 0). Audio, exact frame rate and rotation metadata are kept.
     """
     s = Settings(method, weights, scan, readout, target, device, precision, batch_size, save_flow, flow_dir, raw_flow,
-                 as_json, quiet, progress, force, codec, crf, preset, pix_fmt, fps, allow_truncated)
+                 as_json, quiet, progress, force, codec, crf, preset, pix_fmt, fps, allow_truncated, threads)
     run_many(inputs, output, s, parse_shard(shard))
 
 
@@ -472,6 +481,7 @@ def frames(
     device: DeviceOpt = "auto",
     precision: PrecisionOpt = Precision.auto,
     batch_size: BatchOpt = "auto",
+    threads: ThreadsOpt = 0,
     save_flow: SaveFlowOpt = False,
     flow_dir: FlowDirOpt = None,
     raw_flow: RawFlowOpt = False,
@@ -484,7 +494,7 @@ def frames(
     if folder == STDIO or not Path(folder).is_dir():
         raise UserError(f"{folder}: not a folder (rsfix frames takes a folder of images; use rsfix correct for videos)")
     s = Settings(method, weights, scan, readout, target, device, precision, batch_size, save_flow, flow_dir, raw_flow,
-                 as_json, quiet, progress, force)
+                 as_json, quiet, progress, force, threads=threads)
     corrector, desc = build_corrector(s)
     batch = _batch_size(s, corrector)
     stats = correct_one(folder, output, s, corrector, batch, folder_out=True)
