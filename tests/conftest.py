@@ -11,6 +11,17 @@ FIXTURES = Path(__file__).parent / "fixtures"
 sys.path.insert(0, str(FIXTURES))
 
 
+@pytest.fixture(autouse=True)
+def _one_torch_thread():
+    """One torch thread per test process (the suite runs as 2 xdist workers on 2 cores): two
+    OpenMP threads per worker spin-wait against each other and the training tests ran ~8x
+    slower (measured 228 s vs 28 s)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 @pytest.fixture(scope="session")
 def official_weights_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The golden random weights saved as an official-layout ``pre_net_G.pth``."""

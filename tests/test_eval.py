@@ -14,16 +14,6 @@ from rsfix.evaluation.evaluate import IdentityMethod, SunetMethod, evaluate, sum
 from rsfix.evaluation.metrics import C1, C2, paper_window, psnr, ssim, ssim_paper, ssim_paper_map
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """One torch thread: on a shared 2-core machine two OpenMP threads spin-wait against
-    other processes and these tests run ~8x slower (measured 228 s vs 28 s)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 def test_psnr_unmasked_and_masked_like_crm() -> None:
     gt = np.full((4, 6, 3), 0.5)
     pred = gt + 0.1

@@ -13,16 +13,6 @@ from rsfix.training.losses import (
 )
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """One torch thread: on a shared 2-core machine two OpenMP threads spin-wait against
-    other processes and these tests run ~8x slower (measured 228 s vs 28 s)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 def _output_from(gt: torch.Tensor, flows_full: torch.Tensor, noise: float = 0.0) -> SUNetOutput:
     """A fake SUNetOutput whose images equal the GT pyramid and whose flows are the pooled GT flows (+ noise)."""
     g = torch.Generator().manual_seed(1)

@@ -21,16 +21,6 @@ from rsfix.training.trainer import (
 from rsfix.training.losses import LossWeights
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """One torch thread: on a shared 2-core machine two OpenMP threads spin-wait against
-    other processes and these tests run ~8x slower (measured 228 s vs 28 s)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 class TinyPairs(Dataset):
     """In-memory pairs (32 x 80): frame 2 is frame 1 shifted by 4 px, GT halfway; with GT flows."""
 

@@ -31,7 +31,12 @@ class FrameSink(Protocol):
 
 @dataclass
 class StageTimes:
-    """Busy seconds of each stage (they overlap, so they may sum to more than the wall time)."""
+    """Busy seconds of each stage (they overlap, so they may sum to more than the wall time).
+
+    ``decode``: the read-ahead thread decoding frames; ``compute``: the calling thread getting
+    corrected frames (including any wait for a frame not yet decoded); ``encode``: the writer
+    thread encoding and closing the output.
+    """
 
     decode: float = 0.0
     compute: float = 0.0
@@ -95,8 +100,6 @@ class FlowExporter:
     """
 
     def __init__(self, directory: Path, raw: bool = False, scale: float | None = None) -> None:
-        import cv2  # noqa: F401  - fail early if OpenCV is missing
-
         self.directory, self.raw, self.scale = directory, raw, scale
         self._tmp = directory.with_name(f".{directory.name}.rsfix-part")
         shutil.rmtree(self._tmp, ignore_errors=True)
@@ -181,6 +184,5 @@ def run_job(
         if flows is not None:
             flows.abort()
         raise
-    # Decode time was spent inside the compute loop's waits; report compute net of it.
     times.wall = time.perf_counter() - start
     return stats
