@@ -93,11 +93,18 @@ def _shipped_model_preferred() -> tuple[Path | None, bool]:
     path = default_weights_path()
     if path is None or not path.is_file():
         return None, False
-    from safetensors import safe_open
+    return path, _auto_method(path) == "sunet"
 
-    with safe_open(str(path), framework="pt") as f:
-        meta = f.metadata() or {}
-    return path, meta.get("auto_method") == "sunet"
+
+def _auto_method(path: Path) -> str | None:
+    """The ``auto_method`` a shipped weights file's metadata records (what measured best), if any."""
+    from safetensors import SafetensorError, safe_open
+
+    try:
+        with safe_open(str(path), framework="pt") as f:
+            return (f.metadata() or {}).get("auto_method")
+    except (SafetensorError, OSError):
+        return None
 
 
 HYBRID_WEIGHTS_NAME = "rsfix-hybrid.safetensors"
@@ -108,11 +115,7 @@ def shipped_hybrid_weights() -> tuple[Path | None, bool]:
     path = Path(__file__).resolve().parents[2] / "weights" / HYBRID_WEIGHTS_NAME
     if not path.is_file():
         return None, False
-    from safetensors import safe_open
-
-    with safe_open(str(path), framework="pt") as f:
-        meta = f.metadata() or {}
-    return path, meta.get("auto_method") == "hybrid"
+    return path, _auto_method(path) == "hybrid"
 
 
 def _build_hybrid(s: Settings, weights: Path | None) -> tuple["Corrector", dict[str, Any]]:
