@@ -40,7 +40,7 @@ def load_hybrid(path: str | Path, device: torch.device | str = "cpu") -> tuple[H
 
     Raises FileNotFoundError or ValueError (not a hybrid weights file) with a one-line message.
     """
-    from safetensors import safe_open
+    from safetensors import SafetensorError, safe_open
     from safetensors.torch import load_file
 
     path = Path(path)
@@ -50,7 +50,7 @@ def load_hybrid(path: str | Path, device: torch.device | str = "cpu") -> tuple[H
         with safe_open(str(path), framework="pt") as f:
             meta = dict(f.metadata() or {})
         state = load_file(str(path))
-    except Exception as e:  # safetensors raises its own error types for damaged files
+    except (SafetensorError, OSError, ValueError) as e:  # damaged or foreign files
         raise ValueError(f"{path}: not a readable .safetensors file ({type(e).__name__})") from None
     if meta.get("model") != MODEL_NAME:
         raise ValueError(f"{path}: not hybrid weights (model={meta.get('model')!r}; expected {MODEL_NAME!r})")
