@@ -41,7 +41,11 @@ def make_clip(
     """
     args = ["-f", "lavfi", "-i", f"{source}=size={size}:rate={rate}"]
     if audio:
-        args += ["-f", "lavfi", "-i", "sine=frequency=440:sample_rate=48000"]
+        # A sine as long as the video: -shortest alone lets the audio overrun by up to ~0.5 s.
+        from fractions import Fraction
+
+        seconds = float(frames / Fraction(rate))
+        args += ["-f", "lavfi", "-i", f"sine=frequency=440:sample_rate=48000:duration={seconds:.4f}"]
     args += ["-frames:v", str(frames), "-c:v", codec, "-pix_fmt", pix_fmt]
     if audio:
         args += ["-c:a", "aac", "-shortest"]

@@ -116,8 +116,13 @@ def test_audio_in_output_iff_in_input(clips: dict[str, Path], tmp_path: Path, su
         assert info.audio_codec == "aac" and writer.notes == []  # stream copy, no re-encode
         import av
 
-        with av.open(str(out)) as container:
-            seconds = sum(f.samples for f in container.decode(audio=0)) / 48000
+        def audio_seconds(path: Path) -> float:
+            with av.open(str(path)) as container:
+                return sum(f.samples for f in container.decode(audio=0)) / 48000
+
+        seconds, source = audio_seconds(out), audio_seconds(clips[key])
+        # Stream copy keeps the whole track, and the fixture's track is as long as its video.
+        assert abs(seconds - source) < 0.05, f"audio length {seconds:.3f}s, input {source:.3f}s"
         assert abs(seconds - 15 / NTSC) < 0.1, f"audio length {seconds:.3f}s does not match the video"
 
 
