@@ -41,14 +41,15 @@ def make_clip(
     """
     args = ["-f", "lavfi", "-i", f"{source}=size={size}:rate={rate}"]
     if audio:
-        # A sine as long as the video: -shortest alone lets the audio overrun by up to ~0.5 s.
+        # A sine exactly as long as the video (-shortest instead lets audio overrun by ~0.5 s or
+        # cuts the last video frame, depending on timing).
         from fractions import Fraction
 
         seconds = float(frames / Fraction(rate))
         args += ["-f", "lavfi", "-i", f"sine=frequency=440:sample_rate=48000:duration={seconds:.4f}"]
     args += ["-frames:v", str(frames), "-c:v", codec, "-pix_fmt", pix_fmt]
     if audio:
-        args += ["-c:a", "aac", "-shortest"]
+        args += ["-c:a", "aac"]
     args += [*(extra or []), str(path)]
     if rotation is None:
         run_ffmpeg(args)
