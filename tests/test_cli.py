@@ -273,3 +273,19 @@ def test_threads_option_sets_the_model_threads(clips: dict[str, Path], tmp_path:
         assert len(decode(tmp_path / "t.mp4")[0]) == 8
     finally:
         torch.set_num_threads(before)
+
+
+def test_ctrl_c_exits_130_and_leaves_no_output(tmp_path: Path) -> None:
+    import signal
+    import time
+
+    clip = make_clip(tmp_path / "long.mkv", size="320x240", frames=600, source="mandelbrot")
+    out = tmp_path / "o.mp4"
+    p = subprocess.Popen([*RSFIX, "correct", str(clip), "-o", str(out), "--method", "flow", "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV)
+    time.sleep(4)  # well into the run (600 frames take tens of seconds)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err.decode()
+    assert b"Traceback" not in err
+    assert not out.exists()
+    assert [x.name for x in tmp_path.iterdir()] == ["long.mkv"]  # no temporary files left
