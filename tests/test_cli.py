@@ -289,3 +289,20 @@ def test_ctrl_c_exits_130_and_leaves_no_output(tmp_path: Path) -> None:
     assert b"Traceback" not in err
     assert not out.exists()
     assert [x.name for x in tmp_path.iterdir()] == ["long.mkv"]  # no temporary files left
+
+
+def test_image_folder_to_video_uses_the_given_exact_fps(tmp_path: Path) -> None:
+    import cv2
+
+    src = tmp_path / "seq"
+    src.mkdir()
+    rng = np.random.default_rng(1)
+    base = (cv2.resize(rng.random((12, 16, 3)).astype(np.float32), (64, 48)) * 255).astype(np.uint8)
+    for i in range(4):
+        cv2.imwrite(str(src / f"{i}.png"), np.roll(base, i, axis=1))
+    out = tmp_path / "seq.mp4"
+    r = invoke("correct", str(src), "-o", str(out), "--method", "flow", "--fps", "24000/1001", "-q")
+    assert r.exit_code == 0, r.output
+    frames, fps, _ = decode(out)
+    assert len(frames) == 4 and fps == Fraction(24000, 1001)
+    assert "--fps" in one_error_line(invoke("correct", str(src), "-o", str(tmp_path / "b.mp4"), "--method", "flow", "--fps", "fast"))
