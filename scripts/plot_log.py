@@ -37,7 +37,7 @@ def moving_average(y: np.ndarray, n: int) -> np.ndarray:
     return (c[idx] - c[lo]) / (idx - lo)
 
 
-def plot_matplotlib(x: np.ndarray, series: dict[str, np.ndarray], out: Path, title: str) -> None:
+def plot_matplotlib(x: np.ndarray, series: dict[str, tuple[np.ndarray, np.ndarray]], out: Path, title: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -46,7 +46,7 @@ def plot_matplotlib(x: np.ndarray, series: dict[str, np.ndarray], out: Path, tit
     fig, ax = plt.subplots(figsize=(8, 4.5), dpi=100)
     for key, label, bgr in SERIES:
         if key in series:
-            ax.semilogy(x, series[key], label=label, color=tuple(c / 255 for c in bgr[::-1]))
+            ax.semilogy(*series[key], label=label, color=tuple(c / 255 for c in bgr[::-1]))
     ax.set_xlabel("training samples")
     ax.set_title(title)
     ax.grid(True, which="both", alpha=0.3)
@@ -55,12 +55,12 @@ def plot_matplotlib(x: np.ndarray, series: dict[str, np.ndarray], out: Path, tit
     fig.savefig(out)
 
 
-def plot_cv2(x: np.ndarray, series: dict[str, np.ndarray], out: Path, title: str) -> None:
+def plot_cv2(x: np.ndarray, series: dict[str, tuple[np.ndarray, np.ndarray]], out: Path, title: str) -> None:
     import cv2
 
     w, h, left, right, top, bottom = 800, 450, 70, 20, 40, 50
     img = np.full((h, w, 3), 255, np.uint8)
-    vals = np.concatenate([v[v > 0] for v in series.values()])
+    vals = np.concatenate([v[v > 0] for _, v in series.values()])
     lo, hi = np.log10(vals.min()), np.log10(vals.max())
     lo, hi = np.floor(lo), np.ceil(hi) if hi > lo else lo + 1
     px = lambda xv: left + (xv - x[0]) / max(x[-1] - x[0], 1) * (w - left - right)  # noqa: E731
@@ -75,7 +75,8 @@ def plot_cv2(x: np.ndarray, series: dict[str, np.ndarray], out: Path, title: str
     for i, (key, label, bgr) in enumerate(SERIES):
         if key not in series:
             continue
-        pts = np.stack([px(x), py(series[key])], 1).astype(np.int32)
+        xs, ys = series[key]
+        pts = np.stack([px(xs), py(ys)], 1).astype(np.int32)
         cv2.polylines(img, [pts], False, bgr, 1, cv2.LINE_AA)
         cv2.putText(img, label, (w - right - 150, top + 18 + 16 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.45, bgr, 1, cv2.LINE_AA)
     cv2.putText(img, title, (left, 25), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1, cv2.LINE_AA)
@@ -96,11 +97,13 @@ def main() -> None:
     x = np.array([r["samples"] for r in recs], float)
     series = {}
     for key, _, _ in SERIES:
-        y = np.array([r.get(key, 0.0) for r in recs], float)
+        # A key may be missing from older records (a field added mid-run): plot where present.
+        has = np.array([key in r for r in recs])
+        y = np.array([r[key] for r in recs if key in r], float)
         if key == "recon_full":
             y = 20 * y
         if (y > 0).any():
-            series[key] = moving_average(y, args.smooth)
+            series[key] = (x[has], moving_average(y, args.smooth))
     title = f"{args.log.parent.name}: {recs[-1]['step']} steps, {int(x[-1])} samples"
     try:
         plot_matplotlib(x, series, args.png, title)
