@@ -306,3 +306,10 @@ def test_image_folder_to_video_uses_the_given_exact_fps(tmp_path: Path) -> None:
     frames, fps, _ = decode(out)
     assert len(frames) == 4 and fps == Fraction(24000, 1001)
     assert "--fps" in one_error_line(invoke("correct", str(src), "-o", str(tmp_path / "b.mp4"), "--method", "flow", "--fps", "fast"))
+
+
+def test_video_to_image_folder_names_frames_in_order(clips: dict[str, Path], tmp_path: Path) -> None:
+    out = tmp_path / "frames"
+    r = invoke("correct", str(clips["silent"]), "-o", str(out), "--method", "flow", "-q")
+    assert r.exit_code == 0, r.output
+    assert sorted(os.listdir(out)) == [f"{i:06d}.png" for i in range(8)]

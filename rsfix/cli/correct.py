@@ -248,13 +248,16 @@ def _open_source(src: str, s: Settings, audio: bool) -> Any:
 
 
 class _FolderSink:
-    """Adapt ImageFolderWriter (which takes a name per frame) to the pipeline's sink."""
+    """Adapt ImageFolderWriter (which takes a name per frame) to the pipeline's sink.
 
-    def __init__(self, writer: Any, names: list[str]) -> None:
+    ``names``: the input's file names (image folders), or None for ``000000.png``, ...
+    """
+
+    def __init__(self, writer: Any, names: list[str] | None) -> None:
         self.writer, self.names, self.i = writer, names, 0
 
     def write(self, frame: Any) -> None:
-        self.writer.write(frame, self.names[self.i])
+        self.writer.write(frame, self.names[self.i] if self.names is not None else f"{self.i:06d}.png")
         self.i += 1
 
     def close(self) -> None:
@@ -273,11 +276,7 @@ def _open_sink(reader: Any, dst: str, s: Settings, folder: bool) -> Any:
 
     try:
         if folder:
-            names = _frame_names(reader)
-            if names is None:
-                n = reader.info.frames or 10**6
-                names = [f"{i:06d}.png" for i in range(max(n, 10**6))]
-            return _FolderSink(ImageFolderWriter(dst, overwrite=s.force), names)
+            return _FolderSink(ImageFolderWriter(dst, overwrite=s.force), _frame_names(reader))
         target: Any = sys.stdout.buffer if dst == STDIO else dst
         fmt = "matroska" if dst == STDIO else None
         return VideoWriter(

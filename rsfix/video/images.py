@@ -18,7 +18,7 @@ from typing import Generator, Iterator
 import numpy as np
 
 from rsfix.video.reader import DEFAULT_FPS, VideoError, VideoInfo, reserve_temp_path
-from rsfix.video.threads import prefetch
+from rsfix.video.threads import CloseOrAbort, prefetch
 
 IMAGE_EXTENSIONS = frozenset({".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp"})
 JPEG_QUALITY = 95
@@ -159,7 +159,7 @@ class ImageFolderReader:
         self.close()
 
 
-class ImageFolderWriter:
+class ImageFolderWriter(CloseOrAbort):
     """Write frames as image files named like the input's into ``outdir``, atomically.
 
     Atomic per run: files go into a hidden temporary folder next to ``outdir``
@@ -233,12 +233,3 @@ class ImageFolderWriter:
         if self._temp is not None:
             shutil.rmtree(self._temp, ignore_errors=True)
             self._temp = None
-
-    def __enter__(self) -> "ImageFolderWriter":
-        return self
-
-    def __exit__(self, exc_type: type[BaseException] | None, *rest: object) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()

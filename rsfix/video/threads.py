@@ -99,7 +99,30 @@ class Writer(Protocol[T_contra]):
     def close(self) -> None: ...
 
 
-class BackgroundWriter(Generic[T]):
+class CloseOrAbort:
+    """Context-manager mixin for writers: ``close()`` on success, ``abort()`` on any exception
+    (Ctrl-C included), so a failed ``with`` block leaves no output under the final name."""
+
+    def close(self) -> None:
+        raise NotImplementedError
+
+    def abort(self) -> None:
+        raise NotImplementedError
+
+    def __enter__(self: "W") -> "W":
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, *rest: object) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
+W = TypeVar("W", bound=CloseOrAbort)
+
+
+class BackgroundWriter(CloseOrAbort, Generic[T]):
     """Run ``writer.write`` in a background thread behind a queue of ``depth`` items.
 
     ``write(item)`` returns as soon as the item is queued (it blocks while the queue is
@@ -176,12 +199,3 @@ class BackgroundWriter(Generic[T]):
     def _abort_writer(self) -> None:
         abort = getattr(self.writer, "abort", None)
         (abort or self.writer.close)()
-
-    def __enter__(self) -> "BackgroundWriter[T]":
-        return self
-
-    def __exit__(self, exc_type: type[BaseException] | None, *rest: object) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()

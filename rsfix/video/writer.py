@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, BinaryIO
 import numpy as np
 
 from rsfix.video.reader import STDIO, VideoError, VideoInfo, VideoReader, reserve_temp_path, source_name
+from rsfix.video.threads import CloseOrAbort
 
 if TYPE_CHECKING:
     import av
@@ -62,7 +63,7 @@ def pad_to_even(frame: np.ndarray, even_w: bool, even_h: bool) -> np.ndarray:
     return np.pad(frame, ((0, pad_h), (0, pad_w), (0, 0)), mode="edge")
 
 
-class VideoWriter:
+class VideoWriter(CloseOrAbort):
     """Write frames (np.ndarray [H, W, 3] uint8 RGB, H x W = ``info`` size) to a video.
 
     ``target``: a path (atomic, see module doc), ``'-'`` for stdout, or a writable binary
@@ -345,14 +346,6 @@ class VideoWriter:
             self._temp.unlink(missing_ok=True)
             self._temp = None
 
-    def __enter__(self) -> "VideoWriter":
-        return self
-
-    def __exit__(self, exc_type: type[BaseException] | None, *rest: object) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
 
 
 def _check_codec(codec: str, pix_fmt: str) -> "av.codec.Codec":
