@@ -16,7 +16,7 @@ import torch
 import torch.nn.functional as F
 
 from rsfix.model.fused import fuse_for_inference, fusion_available
-from rsfix.model.sunet import REFERENCE_OPS, SUNet, SUNetOps
+from rsfix.model.sunet import REFERENCE_OPS, SUNet, SUNetOps, SUNetOutput
 from rsfix.ops import InputPadder
 from rsfix.ops.fast import cost_pair_fast, forward_splat_tiled
 
@@ -153,15 +153,42 @@ class SUNetRunner:
         """
         if rs1.shape != rs2.shape or rs1.dim() != 4 or rs1.shape[1] != 3:
             raise ValueError(f"SUNetRunner needs two RGB batches [B, 3, H, W] of one shape, got {tuple(rs1.shape)} and {tuple(rs2.shape)}")
-        padder = InputPadder(rs1.shape[-2], rs1.shape[-1])
-        x1, x2 = (
-            padder.pad(x.to(device=self.cfg.device, dtype=self.dtype)).contiguous(memory_format=self.memory_format)
-            for x in (rs1, rs2)
-        )
-        out = self._forward(x1, x2, ops=self.ops)
+        if self.cfg.compile:  # the compiled module is the whole forward pass
+            padder = InputPadder(rs1.shape[-2], rs1.shape[-1])
+            out = self._forward(self._prepare(rs1, padder), self._prepare(rs2, padder), ops=self.ops)
+            return self._finish(out, padder)
+        b = rs1.shape[0]
+        feats = self.encode(torch.cat([rs1, rs2], 0))
+        return self.from_features([f[:b] for f in feats], [f[b:] for f in feats], rs1.shape[-2], rs1.shape[-1])
+
+    def _prepare(self, x: torch.Tensor, padder: InputPadder) -> torch.Tensor:
+        return padder.pad(x.to(device=self.cfg.device, dtype=self.dtype)).contiguous(memory_format=self.memory_format)
+
+    @torch.inference_mode()
+    def encode(self, frames: torch.Tensor) -> list[torch.Tensor]:
+        """Feature pyramid (:meth:`SUNet.encode`) of RGB frames [N, 3, H, W] in [0, 1], any size.
+
+        Encode each video frame once and pass its features to :meth:`from_features` for
+        both pairs it is part of: the encoder is about a fifth of a pair's time.
+        """
+        if frames.dim() != 4 or frames.shape[1] != 3:
+            raise ValueError(f"SUNetRunner.encode needs RGB frames [N, 3, H, W], got {tuple(frames.shape)}")
+        return self.net.encode(self._prepare(frames, InputPadder(frames.shape[-2], frames.shape[-1])))
+
+    @torch.inference_mode()
+    def from_features(
+        self, f1: list[torch.Tensor], f2: list[torch.Tensor], height: int, width: int
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The pair outputs (see ``__call__``) from :meth:`encode`'s features of the earlier
+        (``f1``) and later (``f2``) frames, B pairs each, of frames ``height`` x ``width``."""
+        padder = InputPadder(height, width)
+        return self._finish(self.net.decode(f1, f2, ops=self.ops), padder)
+
+    def _finish(self, out: SUNetOutput, padder: InputPadder) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         image = padder.unpad(out.image.float()).clamp(0.0, 1.0).contiguous()
+        # contiguous before interpolating: bilinear on a 2-channel channels_last tensor is slow.
         flows = tuple(
-            padder.unpad(2.0 * F.interpolate(f.float(), scale_factor=2.0, mode="bilinear", align_corners=False)).contiguous()
+            padder.unpad(2.0 * F.interpolate(f.float().contiguous(), scale_factor=2.0, mode="bilinear", align_corners=False)).contiguous()
             for f in out.flows[0]
         )
         return image, flows[0], flows[1]

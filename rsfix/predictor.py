@@ -77,6 +77,9 @@ class SUNetPredictor:
         self.config = InferenceConfig(device=dev, precision=select_precision(precision, dev))
         self.runner = SUNetRunner(model.to(dev).eval(), self.config)
         self.max_batch: int | None = None  # lowered on out-of-memory
+        # The last frame seen (a copy) and its encoder features: in a sliding window it is
+        # the first frame of the next pair, whose features need not be computed again.
+        self._last: tuple[np.ndarray, list[torch.Tensor]] | None = None
 
     @property
     def device(self) -> torch.device:
@@ -105,8 +108,41 @@ class SUNetPredictor:
                     torch.cuda.empty_cache()
         return out
 
+    def _encode_pairs(self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray]) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+        """Encoder features of ``prev`` and ``cur`` (per level, [N, C, h, w]), each distinct
+        frame encoded once: ``prev[i]`` equal to ``cur[i - 1]`` (or, for i = 0, to the last
+        frame of the previous call) reuses that frame's features. Frames are compared by
+        value, so a caller that refills one buffer gets no stale features."""
+        def same(a: np.ndarray, b: np.ndarray) -> bool:
+            return a is b or (a.shape == b.shape and np.array_equal(a, b))
+
+        last = self._last
+        reuse_first = last is not None and same(prev[0], last[0])
+        reuse = [reuse_first] + [same(prev[i], cur[i - 1]) for i in range(1, len(prev))]
+        todo = [f for f, r in zip(prev, reuse) if not r] + list(cur)
+        enc = self.runner.encode(_to_tensor(todo, self.device))
+        n_new = len(todo) - len(cur)
+        cur_feats = [level[n_new:] for level in enc]
+        prev_feats: list[list[torch.Tensor]] = [[] for _ in enc]
+        j = 0
+        for i, r in enumerate(reuse):
+            for lv in range(len(enc)):
+                if not r:
+                    src = enc[lv][j : j + 1]
+                elif i == 0:
+                    src = last[1][lv]  # type: ignore[index]
+                else:
+                    src = cur_feats[lv][i - 1 : i]
+                prev_feats[lv].append(src)
+            j += not r
+        self._last = (np.array(cur[-1], copy=True), [level[-1:].clone() for level in cur_feats])
+        prev_out = [p[0] if len(p) == 1 else torch.cat(p, 0) for p in prev_feats]
+        return prev_out, cur_feats
+
     def _run(self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray], want_flow: bool) -> list[Correction]:
-        image, flow1, flow2 = self.runner(_to_tensor(prev, self.device), _to_tensor(cur, self.device))
+        h, w = cur[0].shape[:2]
+        f1, f2 = self._encode_pairs(prev, cur)
+        image, flow1, flow2 = self.runner.from_features(f1, f2, h, w)
         images = _to_uint8(image)
         if not want_flow:
             return [Correction(image=im) for im in images]

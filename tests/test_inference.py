@@ -159,3 +159,41 @@ def test_select_precision() -> None:
         select_precision("fp16", CPU)
     with pytest.raises(ValueError, match="unknown precision"):
         select_precision("int4", CPU)
+
+
+def test_video_window_encodes_each_frame_once_with_the_same_result(model: SUNet) -> None:
+    import numpy as np
+
+    from rsfix.predictor import SUNetPredictor
+
+    g = np.random.default_rng(7)
+    frames = [g.integers(0, 256, (40, 56, 3), dtype=np.uint8) for _ in range(5)]
+    pred = SUNetPredictor(model, device="cpu")
+    calls: list[int] = []
+    encode = pred.runner.encode
+    pred.runner.encode = lambda x: calls.append(x.shape[0]) or encode(x)  # type: ignore[method-assign]
+    window = [pred.correct_batch([frames[i - 1]], [frames[i]])[0].image for i in range(1, 5)]
+    batched = pred.correct_batch(frames[:4], frames[1:])  # prev[i] == cur[i - 1] inside the batch
+    assert calls == [2, 1, 1, 1, 5]  # after the first pair only the new frame; the batch: its 5 distinct frames
+    fresh = SUNetPredictor(model, device="cpu")
+    for i in range(1, 5):
+        want = fresh.runner(*(torch.from_numpy(f[None]).permute(0, 3, 1, 2).float() / 255 for f in (frames[i - 1], frames[i])))[0]
+        want = (want[0].permute(1, 2, 0) * 255).round().to(torch.uint8).numpy()
+        assert np.array_equal(window[i - 1], want)
+        assert np.abs(batched[i - 1].image.astype(int) - want).max() <= 8  # bf16 results vary a little with batch size
+
+
+def test_refilled_frame_buffer_gets_fresh_features(model: SUNet) -> None:
+    import numpy as np
+
+    from rsfix.predictor import SUNetPredictor
+
+    g = np.random.default_rng(8)
+    a, b, c = (g.integers(0, 256, (32, 48, 3), dtype=np.uint8) for _ in range(3))
+    pred = SUNetPredictor(model, device="cpu")
+    buf = b.copy()
+    pred.correct_batch([a], [buf])
+    buf[:] = c  # a reader that reuses one array: same object, new frame
+    got = pred.correct_batch([buf], [a])[0].image
+    want = SUNetPredictor(model, device="cpu").correct_batch([c], [a])[0].image
+    assert np.array_equal(got, want)

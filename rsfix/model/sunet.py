@@ -119,10 +119,21 @@ class SUNet(nn.Module):
 
         b = rs1.shape[0]
         # Both frames go through the shared encoder as one batch.
-        feats = [f.split(b) for f in self.encoder(torch.cat([rs1, rs2], 0))]  # fine -> coarse
-        f1 = [p[0] for p in feats]
-        f2 = [p[1] for p in feats]
+        feats = [f.split(b) for f in self.encode(torch.cat([rs1, rs2], 0))]
+        return self.decode([p[0] for p in feats], [p[1] for p in feats], ops)
 
+    def encode(self, frames: torch.Tensor) -> list[torch.Tensor]:
+        """The shared feature pyramid of RGB frames [N, 3, H, W] (H, W multiples of 16):
+        [N, 32, H/2, W/2], [N, 64, H/4, W/4], [N, 96, H/8, W/8], [N, 128, H/16, W/16].
+
+        A frame's features do not depend on the other frame of its pair, so a video
+        pipeline can encode each frame once and reuse it in both pairs it belongs to.
+        """
+        return self.encoder(frames)
+
+    def decode(self, f1: list[torch.Tensor], f2: list[torch.Tensor], ops: SUNetOps = REFERENCE_OPS) -> SUNetOutput:
+        """Everything after the encoder: ``f1``, ``f2`` are :meth:`encode`'s pyramids of the
+        earlier and the later frame of each pair (one batch size)."""
         flows, masks, warped = [], [], []
         a, c = f1[3], f2[3]  # 1/16: raw features are correlated
         prev: tuple[torch.Tensor | None, torch.Tensor | None] = (None, None)

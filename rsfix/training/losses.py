@@ -154,10 +154,13 @@ def sunet_loss(
             lp = lp + masked_l1(perceptual(p), fg)
 
     lf = lf_zero = zero
-    if weights.flow > 0:
-        if flow is None or flow_valid is None:
-            raise ValueError("flow supervision needs ground-truth flows (samples without 'flow')")
-        lf = flow_supervision(out, flow, flow_valid)
+    if weights.flow > 0 and (flow is None or flow_valid is None):
+        raise ValueError("flow supervision needs ground-truth flows (samples without 'flow')")
+    if flow is not None and flow_valid is not None:
+        # Measured whenever GT flows exist, so that paper-loss runs log their flow error too
+        # (without a gradient: it is then a diagnostic, not part of the objective).
+        with torch.set_grad_enabled(weights.flow > 0 and torch.is_grad_enabled()):
+            lf = flow_supervision(out, flow, flow_valid)
         with torch.no_grad():
             lf_zero = flow_supervision(out, flow, flow_valid, zero=True)
 
