@@ -16,6 +16,7 @@ import torch
 import torch.nn.functional as F
 
 from rsfix.model.fused import fuse_for_inference, fusion_available
+from rsfix.model.subpixel import subpixel_for_inference
 from rsfix.model.sunet import REFERENCE_OPS, SUNet, SUNetOps, SUNetOutput
 from rsfix.ops import InputPadder
 from rsfix.ops.fast import cost_pair_fast, forward_splat_tiled
@@ -135,9 +136,10 @@ class SUNetRunner:
             net = copy.deepcopy(model).to(device=cfg.device, dtype=self.dtype, memory_format=self.memory_format)
         self.net = net.eval()
         # ReLU / residual add inside the convolutions (oneDNN post-ops) on the converted copy.
-        self.fused = 0
+        self.fused = self.subpixel = 0
         if not self.reference and cfg.channels_last and fusion_available(self.dtype, cfg.device):
             self.fused = fuse_for_inference(self.net)
+            self.subpixel = subpixel_for_inference(self.net)
         self.ops: SUNetOps = REFERENCE_OPS if self.reference else fast_ops(self.dtype)
         self._forward = torch.compile(self.net) if cfg.compile else self.net
 

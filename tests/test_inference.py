@@ -197,3 +197,19 @@ def test_refilled_frame_buffer_gets_fresh_features(model: SUNet) -> None:
     got = pred.correct_batch([buf], [a])[0].image
     want = SUNetPredictor(model, device="cpu").correct_batch([c], [a])[0].image
     assert np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("c,h,w", [(7, 9, 12), (3, 2, 5), (4, 1, 3)])
+def test_subpixel_upconv_equals_upsample_then_conv(c: int, h: int, w: int) -> None:
+    from rsfix.model.blocks import UpConv
+    from rsfix.model.subpixel import subpixel_for_inference
+
+    torch.manual_seed(c)
+    up = UpConv(c)
+    torch.nn.init.normal_(up.conv.bias)
+    fast = copy.deepcopy(up)
+    assert subpixel_for_inference(fast) == 1
+    x = torch.randn(2, c, h, w)
+    with torch.no_grad():
+        torch.testing.assert_close(fast(x), up(x), atol=1e-5, rtol=1e-5)  # borders included
+    assert list(fast.state_dict()) == list(up.state_dict())
