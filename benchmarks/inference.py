@@ -1,10 +1,12 @@
 """SUNet inference benchmark: float32 eager reference vs the optimised paths, same input.
 
 Each configuration runs in its own worker process (so peak RSS is per configuration);
-the parent asks the workers for one timed pair at a time, round-robin, so that the
-reference and the optimised path see the same load on a shared machine. Reported: median
-wall time per pair, pairs/s, median process CPU time, ratio to the reference, peak RSS
-(VmHWM) and PSNR of each output against the float32 reference output.
+the parent asks the workers in turn, round-robin, for a burst of back-to-back pairs
+(>= 3 s, at least 2 pairs; the first pair of each burst is not counted: it runs on a CPU
+left cold by the other workers' turns), so that the reference and the optimised paths see
+the same load on a shared machine and each is measured in the steady state of a video.
+Reported: median wall time per pair, pairs/s, median process CPU time, ratio to the
+reference, peak RSS (VmHWM) and PSNR of each output against the float32 reference output.
 
 Weights: the golden random weights (tests/fixtures/make_weights.py) through the official
 checkpoint mapping; input: the golden RS pair resized to the benchmark size.
@@ -26,6 +28,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+BURST_S = 3.0  # each configuration's turn in a round: back-to-back pairs for at least this long
 FIXTURES = ROOT / "tests" / "fixtures"
 
 
@@ -85,11 +88,19 @@ def _worker(config: str, width: int, height: int, batch: int, compile_: bool, th
     print(json.dumps({"ready": True, "precision": cfg.precision, "first_call_s": first}), flush=True)
     for line in sys.stdin:
         cmd = line.strip().split(" ", 1)
-        if cmd[0] == "run":
-            w0, c0 = time.perf_counter(), time.process_time()
-            out = runner(*pair)
-            sync()
-            print(json.dumps({"wall": time.perf_counter() - w0, "cpu": time.process_time() - c0}), flush=True)
+        if cmd[0] == "run":  # 'run SECONDS': back-to-back pairs for at least SECONDS (and >= 2)
+            seconds = float(cmd[1]) if len(cmd) > 1 else 0.0
+            walls, cpus, start = [], [], time.perf_counter()
+            while len(walls) < 2 or time.perf_counter() - start < seconds:
+                w0, c0 = time.perf_counter(), time.process_time()
+                out = runner(*pair)
+                sync()
+                walls.append(time.perf_counter() - w0)
+                cpus.append(time.process_time() - c0)
+            # The first pair of a burst is dropped: after the other workers' turns this
+            # process starts on a cold CPU (measured 0.79 s back to back vs 1.0-1.6 s after
+            # a 1 s pause on this VM), which a video, processed back to back, never sees.
+            print(json.dumps({"wall": walls[1:], "cpu": cpus[1:]}), flush=True)
         elif cmd[0] == "save":
             np.save(cmd[1], out[0][:1].float().cpu().numpy())
             print(json.dumps({"saved": cmd[1]}), flush=True)
@@ -138,7 +149,7 @@ def auto_batch(width: int, height: int, max_batch: int = 16) -> int:
             w = Worker("gpu", width, height, batch)
         except RuntimeError:
             break
-        rate = batch / statistics.median(w.ask("run")["wall"] for _ in range(3))
+        rate = batch / statistics.median(w.ask(f"run {BURST_S}")["wall"])
         w.close()
         if rate < 1.1 * best_rate:
             break
@@ -170,18 +181,19 @@ def bench_size(width: int, height: int, rounds: int, compile_: bool, tmp: Path, 
     workers = {name: Worker(kind, width, height, batch, compile_ and kind != "fp32-reference", threads) for name, kind, batch in configs}
     times: dict[str, list[dict]] = {name: [] for name in workers}
     try:
-        for _ in range(rounds):  # interleaved: every round runs each configuration once
+        for _ in range(rounds):  # interleaved: every round runs a burst of each configuration
             for name, w in workers.items():
-                times[name].append(w.ask("run"))
+                times[name].append(w.ask(f"run {BURST_S}"))
         rows = []
         for name, w in workers.items():
             path = str(tmp / f"{name}-{width}x{height}.npy")
             w.ask(f"save {path}")
-            wall = statistics.median(t["wall"] for t in times[name])
+            wall = statistics.median(x for t in times[name] for x in t["wall"])
             rows.append({
                 "config": name, "size": f"{width}x{height}", "batch": w.batch, "precision": w.info["precision"],
                 "median_wall_s_per_batch": wall, "pairs_per_s": w.batch / wall,
-                "median_cpu_s_per_batch": statistics.median(t["cpu"] for t in times[name]),
+                "median_cpu_s_per_batch": statistics.median(x for t in times[name] for x in t["cpu"]),
+                "timed_pairs": sum(len(t["wall"]) for t in times[name]),
                 "first_call_s": w.info["first_call_s"], "peak_rss_mib": w.ask("rss")["rss_mib"], "output": path,
             })
     finally:
@@ -195,13 +207,13 @@ def bench_size(width: int, height: int, rounds: int, compile_: bool, tmp: Path, 
 
 
 def print_table(rows: list[dict], cuda: bool, file=sys.stdout) -> None:
-    head = f"{'config':<16} {'size':>9} {'batch':>5} {'prec':>5} {'pairs/s':>8} {'s/pair':>7} {'cpu s':>7} {'speedup':>8} {'PSNR dB':>8} {'RSS MiB':>8}"
+    head = f"{'config':<16} {'size':>9} {'batch':>5} {'prec':>5} {'pairs/s':>8} {'s/pair':>7} {'cpu s':>7} {'speedup':>8} {'PSNR dB':>8} {'RSS MiB':>8} {'pairs':>5}"
     print(head, file=file)
     print("-" * len(head), file=file)
     for r in rows:
         print(f"{r['config']:<16} {r['size']:>9} {r['batch']:>5} {r['precision']:>5} {r['pairs_per_s']:>8.2f} "
               f"{r['median_wall_s_per_batch'] / r['batch']:>7.3f} {r['median_cpu_s_per_batch']:>7.2f} "
-              f"{r['speedup_vs_reference']:>7.2f}x {r['psnr_vs_reference_db']:>8.2f} {r['peak_rss_mib']:>8.0f}", file=file)
+              f"{r['speedup_vs_reference']:>7.2f}x {r['psnr_vs_reference_db']:>8.2f} {r['peak_rss_mib']:>8.0f} {r['timed_pairs']:>5}", file=file)
     if not cuda:
         print("GPU: no CUDA on this machine; GPU rows skipped.", file=file)
 
@@ -239,7 +251,7 @@ def main(argv: list[str] | None = None) -> int:
     meta["load_average_after"] = os.getloadavg()
     out = sys.stderr if args.json == "-" else sys.stdout
     print(f"torch {meta['torch']}, {meta['threads']} threads, {meta['cpu_capability']}, load avg {meta['load_average'][0]:.1f} -> "
-          f"{meta['load_average_after'][0]:.1f}; medians of {rounds} interleaved rounds", file=out)
+          f"{meta['load_average_after'][0]:.1f}; medians over {rounds} interleaved rounds of >= {BURST_S:.0f} s bursts (first pair of each burst dropped)", file=out)
     print_table(rows, meta["cuda"], file=out)
     if args.json:
         text = json.dumps({"meta": meta, "results": rows}, indent=2)
