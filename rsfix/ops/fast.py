@@ -11,7 +11,7 @@ import torch
 import torch.nn.functional as F
 
 from rsfix.model.blocks import LEAKY_SLOPE
-from rsfix.ops.splat import EPS, RADIUS, SIGMA2, axis_taps, window_start
+from rsfix.ops.splat import EPS, RADIUS, SIGMA2, window_start
 
 
 def cost_volume_banded(f1: torch.Tensor, f2: torch.Tensor, max_displacement: int = 4) -> torch.Tensor:
@@ -113,6 +113,30 @@ def _tile_overlap_add(tiles: torch.Tensor, b: int, nty: int, ntx: int) -> torch.
     return canvas.reshape(b, (nty + 1) * t, (ntx + 1) * t, c)
 
 
+def _axis_weights(q: torch.Tensor, size: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """One axis of the splat window (the rules of :func:`rsfix.ops.splat.axis_taps`) for the tiled path.
+
+    Args:
+        q: [N] float32 target positions along an axis of length ``size``.
+
+    Returns:
+        weights [5, N] float32: exp(-d^2 / 2 sigma^2) of the 5 candidates lo .. lo + 4,
+        0 where a candidate is outside the window, outside [0, size - 1] or q is not finite;
+        origin [N] int64: lo + 4, the window's first index in a plane shifted by 4 so that
+        every window that can touch the axis (-4 <= lo <= size - 1) starts at >= 0. Origins
+        are clamped into [0, size + 3]; that only moves windows whose weights are all 0.
+    """
+    e = 2 * RADIUS
+    finite = torch.isfinite(q)
+    qs = torch.where(finite, q, 0.0)
+    lo = window_start(qs)
+    hi = torch.trunc(qs + RADIUS + 0.5)
+    cand = lo.unsqueeze(0) + torch.arange(e + 1, device=q.device, dtype=q.dtype).unsqueeze(1)
+    valid = (cand <= hi) & (cand >= 0) & (cand <= size - 1) & finite
+    weights = torch.where(valid, torch.exp((qs - cand).square_().mul_(-0.5 / SIGMA2)), 0.0)
+    return weights, (lo + e).clamp_(0, size + e - 1).long()
+
+
 def forward_splat_tiled(
     values: torch.Tensor, flow: torch.Tensor, matmul_dtype: torch.dtype | None = None
 ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -155,16 +179,8 @@ def forward_splat_tiled(
     ys, xs = torch.meshgrid(torch.arange(h, device=dev, dtype=torch.float32), torch.arange(w, device=dev, dtype=torch.float32), indexing="ij")
     qx = (xs.unsqueeze(0) + flow[:, 0]).reshape(-1)
     qy = (ys.unsqueeze(0) + flow[:, 1]).reshape(-1)
-    _, vx, dx2 = axis_taps(qx, w)
-    _, vy, dy2 = axis_taps(qy, h)
-    wx = torch.exp(dx2 * (-0.5 / SIGMA2)) * vx  # [5, N]
-    wy = torch.exp(dy2 * (-0.5 / SIGMA2)) * vy
-    # Window origin in a plane shifted by e, so every origin whose window can touch the
-    # image (-e <= lo <= size - 1) is >= 0; the other sources add nothing.
-    finite = torch.isfinite(qx) & torch.isfinite(qy)
-    ox = (window_start(torch.where(finite, qx, 0.0)) + e).clamp_(0, w + e - 1).long()
-    oy = (window_start(torch.where(finite, qy, 0.0)) + e).clamp_(0, h + e - 1).long()
-    # (A clamped origin only moves windows whose every tap has weight 0 already.)
+    wx, ox = _axis_weights(qx, w)  # [5, N], [N]
+    wy, oy = _axis_weights(qy, h)
     nty, ntx = -(-(h + e) // t), -(-(w + e) // t)
     nt = b * nty * ntx
     tile = (torch.arange(b, device=dev).repeat_interleave(h * w) * nty + oy // t) * ntx + ox // t
