@@ -163,6 +163,16 @@ def test_auto_picks_hybrid_only_when_its_metadata_says_so(tmp_path: Path, monkey
     assert cc.build_corrector(s)[1]["method"] == "flow"
 
 
+def test_auto_with_hybrid_weights_runs_the_hybrid(tmp_path: Path) -> None:
+    import rsfix.cli.correct as cc
+
+    weights = _save(HybridNet(), tmp_path / "h.safetensors", auto_method="flow")
+    s = cc.Settings(cc.Method.auto, weights, cc.Scan.top_to_bottom, 1.0, cc.Target.first, "cpu", cc.Precision.auto, "auto",
+                    False, None, False, False, True, False, False)
+    corrector, desc = cc.build_corrector(s)
+    assert desc["method"] == "hybrid" == corrector.name and desc["weights"] == str(weights)
+
+
 def test_psnr_loss_is_minus_the_mean_crop_psnr() -> None:
     from rsfix.hybrid.train import loss_fn
 

@@ -37,7 +37,7 @@ class Target(str, Enum):
 P_METHOD, P_COMPUTE, P_ENCODE, P_OUTPUT = "Method", "Compute", "Encoding", "Output and reporting"
 
 # Options shared by `correct` and `frames` (typer reads them from the signature).
-MethodOpt = Annotated[Method, typer.Option("--method", "-m", help="sunet (learned), flow (optical flow, no weights), hybrid (flow refined by a small network; --weights or the shipped rsfix-hybrid.safetensors), or auto: SUNet when --weights is given or the shipped model measured better, else hybrid when its shipped weights measured better than flow, else flow.", rich_help_panel=P_METHOD)]
+MethodOpt = Annotated[Method, typer.Option("--method", "-m", help="sunet (learned), flow (optical flow, no weights), hybrid (flow refined by a small network; --weights or the shipped rsfix-hybrid.safetensors), or auto: the network --weights is for (SUNet or hybrid) when given, SUNet when the shipped model measured better, else hybrid when its shipped weights measured better than flow, else flow.", rich_help_panel=P_METHOD)]
 WeightsOpt = Annotated[Optional[Path], typer.Option("--weights", "-w", help="Official pre_net_G.pth or rsfix .safetensors (default: the shipped model).", rich_help_panel=P_METHOD)]
 ScanOpt = Annotated[Scan, typer.Option("--scan", help="Sensor readout direction; frames are turned so the model sees top-to-bottom, and turned back.", rich_help_panel=P_METHOD)]
 ReadoutOpt = Annotated[float, typer.Option("--readout", help="Readout time as a fraction of the frame period, 0 <= r <= 1 (flow method; SUNet is trained for 1.0).", rich_help_panel=P_METHOD)]
@@ -96,15 +96,27 @@ def _shipped_model_preferred() -> tuple[Path | None, bool]:
     return path, _auto_method(path) == "sunet"
 
 
-def _auto_method(path: Path) -> str | None:
-    """The ``auto_method`` a shipped weights file's metadata records (what measured best), if any."""
+def _metadata(path: Path) -> dict[str, str]:
+    """A safetensors file's metadata ({} for anything else, e.g. an official .pth)."""
     from safetensors import SafetensorError, safe_open
 
     try:
         with safe_open(str(path), framework="pt") as f:
-            return (f.metadata() or {}).get("auto_method")
+            return dict(f.metadata() or {})
     except (SafetensorError, OSError):
-        return None
+        return {}
+
+
+def _auto_method(path: Path) -> str | None:
+    """The ``auto_method`` a shipped weights file's metadata records (what measured best), if any."""
+    return _metadata(path).get("auto_method")
+
+
+def _is_hybrid_file(path: Path) -> bool:
+    """True for weights of the hybrid network (its metadata names the model)."""
+    from rsfix.hybrid.corrector import MODEL_NAME
+
+    return _metadata(path).get("model") == MODEL_NAME
 
 
 HYBRID_WEIGHTS_NAME = "rsfix-hybrid.safetensors"
@@ -112,10 +124,11 @@ HYBRID_WEIGHTS_NAME = "rsfix-hybrid.safetensors"
 
 def shipped_hybrid_weights() -> tuple[Path | None, bool]:
     """(shipped hybrid weights or None, whether their metadata says auto_method=hybrid)."""
-    path = Path(__file__).resolve().parents[2] / "weights" / HYBRID_WEIGHTS_NAME
-    if not path.is_file():
-        return None, False
-    return path, _auto_method(path) == "hybrid"
+    package = Path(__file__).resolve().parents[1]
+    for path in (package / "assets" / HYBRID_WEIGHTS_NAME, package.parent / "weights" / HYBRID_WEIGHTS_NAME):
+        if path.is_file():
+            return path, _auto_method(path) == "hybrid"
+    return None, False
 
 
 def _build_hybrid(s: Settings, weights: Path | None) -> tuple["Corrector", dict[str, Any]]:
@@ -145,8 +158,8 @@ def build_corrector(s: Settings) -> tuple["Corrector", dict[str, Any]]:
     method = s.method
     weights = s.weights
     if method is Method.auto:
-        if weights is not None:
-            method = Method.sunet
+        if weights is not None:  # the file says which network it is for
+            method = Method.hybrid if _is_hybrid_file(weights) else Method.sunet
         else:
             shipped, preferred = _shipped_model_preferred()
             learned_ok = s.readout == 1.0 and s.target is Target.first
