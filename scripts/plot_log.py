@@ -1,6 +1,7 @@
 """Draw a training log (log.jsonl of ``rsfix train``) as a PNG loss curve.
 
 Usage: python scripts/plot_log.py runs/default/log.jsonl docs/loss_curve.png [--smooth 25]
+       python scripts/plot_log.py runs/a/log.jsonl out.png --vs runs/b/log.jsonl [--samples N]
 
 Plots the weighted total, the full-resolution L1 (x20, as in the total), the flow EPE
 (unweighted, px) and the EPE zero flows would have (if logged) against training samples, log-scaled y, with a moving average. Uses
@@ -85,12 +86,80 @@ def plot_cv2(x: np.ndarray, series: dict[str, tuple[np.ndarray, np.ndarray]], ou
         raise SystemExit(f"cannot write {out}")
 
 
+RUN_COLOURS = ((200, 60, 20), (20, 60, 200), (30, 140, 30), (150, 60, 150))  # BGR per compared run
+
+
+def draw_panel(img: np.ndarray, box: tuple[int, int, int, int], curves: list[tuple[np.ndarray, np.ndarray, str, tuple[int, int, int]]],
+               title: str, zero_line: bool = False) -> None:
+    """Linear-axis line plot of ``curves`` (x, y, label, BGR) into ``img`` inside box (x0, y0, x1, y1)."""
+    import cv2
+
+    x0, y0, x1, y1 = box
+    left, bottom, top = 60, 35, 30
+    xs = np.concatenate([c[0] for c in curves])
+    ys = np.concatenate([c[1] for c in curves] + ([np.zeros(1)] if zero_line else []))
+    xlo, xhi = float(xs.min()), float(max(xs.max(), xs.min() + 1))
+    ylo, yhi = float(ys.min()), float(ys.max())
+    pad = 0.05 * max(yhi - ylo, 1e-9)
+    ylo, yhi = ylo - pad, yhi + pad
+    px = lambda v: x0 + left + (v - xlo) / (xhi - xlo) * (x1 - x0 - left - 10)  # noqa: E731
+    py = lambda v: y0 + top + (yhi - v) / (yhi - ylo) * (y1 - y0 - top - bottom)  # noqa: E731
+    cv2.rectangle(img, (x0 + left, y0 + top), (x1 - 10, y1 - bottom), (0, 0, 0), 1)
+    for v in np.linspace(ylo + pad, yhi - pad, 5):
+        yy = int(py(v))
+        cv2.line(img, (x0 + left, yy), (x1 - 10, yy), (230, 230, 230), 1)
+        cv2.putText(img, f"{v:.3g}", (x0 + 2, yy + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (80, 80, 80), 1, cv2.LINE_AA)
+    for v in np.linspace(xlo, xhi, 4):
+        cv2.putText(img, f"{int(v)}", (int(px(v)) - 15, y1 - bottom + 16), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (80, 80, 80), 1, cv2.LINE_AA)
+    if zero_line:
+        cv2.line(img, (x0 + left, int(py(0.0))), (x1 - 10, int(py(0.0))), (120, 120, 120), 1)
+    for i, (cx, cy, label, bgr) in enumerate(curves):
+        pts = np.stack([px(cx), py(cy)], 1).astype(np.int32)
+        cv2.polylines(img, [pts], False, bgr, 2, cv2.LINE_AA)
+        cv2.putText(img, label, (x0 + left + 8, y0 + top + 18 + 16 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.42, bgr, 1, cv2.LINE_AA)
+    cv2.putText(img, title, (x0 + left, y0 + 20), cv2.FONT_HERSHEY_SIMPLEX, 0.48, (0, 0, 0), 1, cv2.LINE_AA)
+    cv2.putText(img, "training samples", ((x0 + x1) // 2 - 50, y1 - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1, cv2.LINE_AA)
+
+
+def plot_compare(logs: list[Path], out: Path, smooth: int, samples: int | None) -> None:
+    """Runs side by side: full-resolution L1, and flow EPE minus the zero-flow EPE (below 0:
+    the flows carry information about the input), each over training samples."""
+    import cv2
+
+    l1, gain = [], []
+    for i, log in enumerate(logs):
+        recs = [r for r in read_log(log) if samples is None or r["samples"] <= samples]
+        if not recs:
+            raise SystemExit(f"{log}: no records")
+        x = np.array([r["samples"] for r in recs], float)
+        colour = RUN_COLOURS[i % len(RUN_COLOURS)]
+        l1.append((x, moving_average(np.array([r["recon_full"] for r in recs], float), smooth), log.parent.name, colour))
+        with_flow = [r for r in recs if r.get("flow_zero", 0) > 0]
+        if with_flow:
+            xf = np.array([r["samples"] for r in with_flow], float)
+            d = np.array([r["flow"] - r["flow_zero"] for r in with_flow], float)
+            gain.append((xf, moving_average(d, smooth), log.parent.name, colour))
+    img = np.full((420, 1000, 3), 255, np.uint8)
+    draw_panel(img, (0, 0, 500, 420), l1, "full-resolution L1 (lower is better)")
+    if gain:
+        draw_panel(img, (500, 0, 1000, 420), gain, "flow EPE - zero-flow EPE, px (< 0: flows learned)", zero_line=True)
+    if not cv2.imwrite(str(out), img):
+        raise SystemExit(f"cannot write {out}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("log", type=Path)
     ap.add_argument("png", type=Path)
     ap.add_argument("--smooth", type=int, default=25, help="moving-average length in log records")
+    ap.add_argument("--vs", type=Path, action="append", default=[], metavar="LOG",
+                    help="compare with this run (repeatable): two panels, one curve per run")
+    ap.add_argument("--samples", type=int, default=None, help="with --vs: only the first N training samples (same budget)")
     args = ap.parse_args()
+    if args.vs:
+        plot_compare([args.log, *args.vs], args.png, args.smooth, args.samples)
+        print(f"wrote {args.png}")
+        return
     recs = read_log(args.log)
     if not recs:
         raise SystemExit(f"{args.log}: no records")
