@@ -45,7 +45,7 @@ def _peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def _worker(config: str, width: int, height: int, batch: int, compile_: bool, threads: int, no_retain: bool = False) -> None:
+def _worker(config: str, width: int, height: int, batch: int, compile_: bool, threads: int) -> None:
     """Line protocol on stdin/stdout: 'run' -> {"wall", "cpu"}; 'save PATH'; 'rss'; 'quit'."""
     import imageio.v3 as iio
     import numpy as np
@@ -54,10 +54,6 @@ def _worker(config: str, width: int, height: int, batch: int, compile_: bool, th
 
     if threads > 0:
         torch.set_num_threads(threads)
-    if not no_retain:
-        from rsfix.allocator import retain_freed_memory
-
-        retain_freed_memory()  # as the rsfix CLI does, for every configuration alike
 
     sys.path.insert(0, str(FIXTURES))
     from make_weights import official_layout_weights
@@ -118,13 +114,10 @@ def _worker(config: str, width: int, height: int, batch: int, compile_: bool, th
 class Worker:
     """One configuration in a subprocess, driven one pair at a time."""
 
-    def __init__(self, config: str, width: int, height: int, batch: int = 1, compile_: bool = False, threads: int = 0,
-                 no_retain: bool = False) -> None:
+    def __init__(self, config: str, width: int, height: int, batch: int = 1, compile_: bool = False, threads: int = 0) -> None:
         args = [sys.executable, __file__, "--worker", config, "--size", f"{width}x{height}", "--batch", str(batch), "--threads", str(threads)]
         if compile_:
             args.append("--compile")
-        if no_retain:
-            args.append("--no-retain")
         env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
         self.proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
         self.config, self.batch = config, batch
@@ -174,7 +167,7 @@ def psnr(a_path: str, b_path: str) -> float:
     return float(peak_signal_noise_ratio(a, b, data_range=1.0))
 
 
-def bench_size(width: int, height: int, rounds: int, compile_: bool, tmp: Path, threads: int = 0, no_retain: bool = False) -> list[dict]:
+def bench_size(width: int, height: int, rounds: int, compile_: bool, tmp: Path, threads: int = 0) -> list[dict]:
     import torch
 
     configs: list[tuple[str, str, int]] = [
@@ -185,8 +178,7 @@ def bench_size(width: int, height: int, rounds: int, compile_: bool, tmp: Path, 
     if torch.cuda.is_available():
         configs.append(("gpu-batch1", "gpu", 1))
         configs.append(("gpu-auto-batch", "gpu", auto_batch(width, height)))
-    workers = {name: Worker(kind, width, height, batch, compile_ and kind != "fp32-reference", threads, no_retain)
-               for name, kind, batch in configs}
+    workers = {name: Worker(kind, width, height, batch, compile_ and kind != "fp32-reference", threads) for name, kind, batch in configs}
     times: dict[str, list[dict]] = {name: [] for name in workers}
     try:
         for _ in range(rounds):  # interleaved: every round runs a burst of each configuration
@@ -234,14 +226,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--compile", action="store_true", help="torch.compile the optimised paths (slow first call)")
     parser.add_argument("--threads", type=int, default=0, help="torch threads per worker (default 0: torch's default, = cores)")
     parser.add_argument("--json", metavar="PATH", help="also write the results as JSON ('-' for stdout)")
-    parser.add_argument("--no-retain", action="store_true", help="leave glibc malloc's defaults (see rsfix/allocator.py)")
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     parser.add_argument("--size", help=argparse.SUPPRESS)
     parser.add_argument("--batch", type=int, default=1, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
         w, h = (int(v) for v in args.size.split("x"))
-        _worker(args.worker, w, h, args.batch, args.compile, args.threads, args.no_retain)
+        _worker(args.worker, w, h, args.batch, args.compile, args.threads)
         return 0
 
     import torch
@@ -250,13 +241,13 @@ def main(argv: list[str] | None = None) -> int:
     rounds = args.rounds or (3 if args.quick else 5)
     meta = {
         "torch": torch.__version__, "threads": args.threads or torch.get_num_threads(), "cpu_capability": torch.backends.cpu.get_cpu_capability(),
-        "cuda": torch.cuda.is_available(), "rounds": rounds, "load_average": os.getloadavg(), "retain_freed_memory": not args.no_retain,
+        "cuda": torch.cuda.is_available(), "rounds": rounds, "load_average": os.getloadavg(),
     }
     rows: list[dict] = []
     with tempfile.TemporaryDirectory() as tmp:
         for size in sizes.split(","):
             w, h = (int(v) for v in size.lower().split("x"))
-            rows += bench_size(w, h, rounds, args.compile, Path(tmp), args.threads, args.no_retain)
+            rows += bench_size(w, h, rounds, args.compile, Path(tmp), args.threads)
     meta["load_average_after"] = os.getloadavg()
     out = sys.stderr if args.json == "-" else sys.stdout
     print(f"torch {meta['torch']}, {meta['threads']} threads, {meta['cpu_capability']}, load avg {meta['load_average'][0]:.1f} -> "

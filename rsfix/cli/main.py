@@ -50,9 +50,6 @@ for _name in COMMAND_MODULES:
 
 def run() -> None:
     """Console-script entry point: maps user errors, Ctrl-C and closed pipes to exit codes."""
-    from rsfix.allocator import retain_freed_memory
-
-    retain_freed_memory()  # an application's choice, so here and not on import (see rsfix.allocator)
     try:
         app()
     except UserError as e:
