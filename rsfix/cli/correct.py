@@ -191,12 +191,11 @@ def build_corrector(s: Settings) -> tuple["Corrector", dict[str, Any]]:
         predictor = SUNetPredictor(model, device=s.device, precision=s.precision.value)
     except (CheckpointError, FileNotFoundError, ValueError) as e:
         raise UserError(str(e)) from None
-    return predictor, {
-        "method": "sunet",
-        "weights": info.path,
-        "device": str(predictor.device),
-        "precision": predictor.config.precision,
-    }
+    desc = {"method": "sunet", "weights": info.path, "device": str(predictor.device), "precision": predictor.config.precision}
+    if weights is None and info.metadata.get("auto_method", "sunet") != "sunet":
+        desc["note"] = ("rsfix's shipped SUNet model measured below the flow method on rsfix's validation set "
+                        "(weights/README.md); --method flow or official weights (--weights pre_net_G.pth) correct better")
+    return predictor, desc
 
 
 def _batch_size(s: Settings, corrector: "Corrector") -> int:
@@ -372,11 +371,12 @@ class _truncation_guard:
 
 def _summary(src: str, dst: str, stats: "JobStats", desc: dict[str, Any], batch_size: int) -> dict[str, Any]:
     t = stats.times
+    notes = ([desc["note"]] if desc.get("note") else []) + stats.notes
     return {
         "input": src, "output": dst, "frames": stats.frames, "seconds": round(t.wall, 3), "fps": round(stats.fps, 3),
-        "batch_size": batch_size, **desc,
+        "batch_size": batch_size, **{k: v for k, v in desc.items() if k != "note"},
         "busy_seconds": {"decode": round(t.decode, 3), "compute": round(t.compute, 3), "encode": round(t.encode, 3)},
-        "flow_scale_px": stats.flow_scale, "notes": stats.notes,
+        "flow_scale_px": stats.flow_scale, "notes": notes,
     }
 
 
