@@ -139,9 +139,10 @@ class SUNetRunner:
         self.fused = self.subpixel = 0
         if not self.reference and cfg.channels_last and fusion_available(self.dtype, cfg.device):
             self.fused = fuse_for_inference(self.net)
+        if not self.reference and cfg.device.type == "cpu":  # exact; measured on CPU only
             self.subpixel = subpixel_for_inference(self.net)
         self.ops: SUNetOps = REFERENCE_OPS if self.reference else fast_ops(self.dtype)
-        self._forward = torch.compile(self.net) if cfg.compile else self.net
+        self._compiled = torch.compile(self.net) if cfg.compile else None
 
     @torch.inference_mode()
     def __call__(self, rs1: torch.Tensor, rs2: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -155,9 +156,9 @@ class SUNetRunner:
         """
         if rs1.shape != rs2.shape or rs1.dim() != 4 or rs1.shape[1] != 3:
             raise ValueError(f"SUNetRunner needs two RGB batches [B, 3, H, W] of one shape, got {tuple(rs1.shape)} and {tuple(rs2.shape)}")
-        if self.cfg.compile:  # the compiled module is the whole forward pass
+        if self._compiled is not None:  # the compiled module is the whole forward pass
             padder = InputPadder(rs1.shape[-2], rs1.shape[-1])
-            out = self._forward(self._prepare(rs1, padder), self._prepare(rs2, padder), ops=self.ops)
+            out = self._compiled(self._prepare(rs1, padder), self._prepare(rs2, padder), ops=self.ops)
             return self._finish(out, padder)
         b = rs1.shape[0]
         feats = self.encode(torch.cat([rs1, rs2], 0))

@@ -17,16 +17,19 @@ DEFAULT_WEIGHTS_NAME = "rsfix-sunet-synth.safetensors"
 WEIGHTS_ENV = "RSFIX_WEIGHTS"
 
 
-def default_weights_path() -> Path | None:
-    """rsfix's shipped model: ``$RSFIX_WEIGHTS``, else ``weights/`` of a source checkout, else None."""
-    env = os.environ.get(WEIGHTS_ENV)
-    if env:
-        return Path(env)
+def shipped_file(name: str) -> Path | None:
+    """A file shipped with rsfix: ``rsfix/assets/NAME`` (installed), else ``weights/NAME`` of a source checkout."""
     here = Path(__file__).resolve().parent
-    for candidate in (here / "assets" / DEFAULT_WEIGHTS_NAME, here.parent / "weights" / DEFAULT_WEIGHTS_NAME):
+    for candidate in (here / "assets" / name, here.parent / "weights" / name):
         if candidate.is_file():
             return candidate
     return None
+
+
+def default_weights_path() -> Path | None:
+    """rsfix's shipped model: ``$RSFIX_WEIGHTS``, else :func:`shipped_file`, else None."""
+    env = os.environ.get(WEIGHTS_ENV)
+    return Path(env) if env else shipped_file(DEFAULT_WEIGHTS_NAME)
 
 
 def load_model(weights: str | Path | None = None, device: str | torch.device = "cpu") -> tuple[SUNet, WeightsInfo]:

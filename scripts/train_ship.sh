@@ -1,13 +1,12 @@
 #!/usr/bin/env bash
-# The run behind weights/rsfix-sunet-synth.safetensors (runs/ship/, resumable: rerun this script).
+# A paper-loss-only run (runs/ship/, resumable: rerun this script). NOT the shipped model:
+# after 3,812 samples it scored 23.27 / 22.86 dB, below the flow-supervised run that was
+# shipped (docs/training.md, section 6; weights/README.md).
 #
 # The paper's objective only (10 L_r + 5 L_c + 0.1 L_s; no VGG19 file here, so no L_p), on
 # simulated pairs (textures="train": Big Buck Bunny frames + procedural; never skimage
 # photographs), 320x240 renders of mixed motion at gamma 1, full-height x 128 crops, batch 4,
-# Adam 3e-4 after a 50-step warm-up. Why this recipe: on this 2-core CPU it is the one
-# measured to improve on the identity soonest (issue 7's table; small crops train 4x more
-# samples per hour than 256-wide ones), while the flow-supervised variants trained flows
-# first and left the images unusable for longer (docs/training.md).
+# Adam 3e-4 after a 50-step warm-up.
 # One torch thread: the machine is shared (see scripts/train_default.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -124,11 +124,10 @@ HYBRID_WEIGHTS_NAME = "rsfix-hybrid.safetensors"
 
 def shipped_hybrid_weights() -> tuple[Path | None, bool]:
     """(shipped hybrid weights or None, whether their metadata says auto_method=hybrid)."""
-    package = Path(__file__).resolve().parents[1]
-    for path in (package / "assets" / HYBRID_WEIGHTS_NAME, package.parent / "weights" / HYBRID_WEIGHTS_NAME):
-        if path.is_file():
-            return path, _auto_method(path) == "hybrid"
-    return None, False
+    from rsfix.predictor import shipped_file
+
+    path = shipped_file(HYBRID_WEIGHTS_NAME)
+    return (path, _auto_method(path) == "hybrid") if path is not None else (None, False)
 
 
 def _build_hybrid(s: Settings, weights: Path | None) -> tuple["Corrector", dict[str, Any]]:

@@ -11,7 +11,7 @@ import torch
 import torch.nn.functional as F
 
 from rsfix.model.blocks import LEAKY_SLOPE
-from rsfix.ops.splat import EPS, RADIUS, SIGMA2, window_start
+from rsfix.ops.splat import EPS, RADIUS, SIGMA2, window_candidates
 
 
 def cost_volume_banded(f1: torch.Tensor, f2: torch.Tensor, max_displacement: int = 4) -> torch.Tensor:
@@ -114,7 +114,7 @@ def _tile_overlap_add(tiles: torch.Tensor, b: int, nty: int, ntx: int) -> torch.
 
 
 def _axis_weights(q: torch.Tensor, size: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """One axis of the splat window (the rules of :func:`rsfix.ops.splat.axis_taps`) for the tiled path.
+    """One axis of the splat window (:func:`rsfix.ops.splat.window_candidates`) for the tiled path.
 
     Args:
         q: [N] float32 target positions along an axis of length ``size``.
@@ -127,12 +127,7 @@ def _axis_weights(q: torch.Tensor, size: int) -> tuple[torch.Tensor, torch.Tenso
         are clamped into [0, size + 3]; that only moves windows whose weights are all 0.
     """
     e = 2 * RADIUS
-    finite = torch.isfinite(q)
-    qs = torch.where(finite, q, 0.0)
-    lo = window_start(qs)
-    hi = torch.trunc(qs + RADIUS + 0.5)
-    cand = lo.unsqueeze(0) + torch.arange(e + 1, device=q.device, dtype=q.dtype).unsqueeze(1)
-    valid = (cand <= hi) & (cand >= 0) & (cand <= size - 1) & finite
+    qs, lo, cand, valid = window_candidates(q, size)
     weights = torch.where(valid, torch.exp((qs - cand).square_().mul_(-0.5 / SIGMA2)), 0.0)
     return weights, (lo + e).clamp_(0, size + e - 1).long()
 

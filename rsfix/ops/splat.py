@@ -13,6 +13,24 @@ def window_start(q: torch.Tensor) -> torch.Tensor:
     return torch.trunc(q - RADIUS + 0.5)
 
 
+def window_candidates(q: torch.Tensor, size: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The splat window along one axis: (qs, lo, cand, valid).
+
+    ``qs`` [N] is q with non-finite values replaced by 0; ``lo`` [N] the window start
+    ``int(q - r + 0.5)`` (float); ``cand`` [5, N] the candidates lo .. lo + 4; ``valid``
+    [5, N] where a candidate lies in the window ``.. int(q + r + 0.5)``, in [0, size - 1],
+    and q is finite. Starting at the truncated lower bound always covers the window: for
+    negative q truncation rounds up, so the window can hold index 0 even when floor would not.
+    """
+    finite = torch.isfinite(q)
+    qs = torch.where(finite, q, torch.zeros_like(q))
+    lo = window_start(qs)
+    hi = torch.trunc(qs + RADIUS + 0.5)
+    cand = lo.unsqueeze(0) + torch.arange(2 * RADIUS + 1, device=q.device, dtype=q.dtype).unsqueeze(1)
+    valid = (cand <= hi) & (cand >= 0) & (cand <= size - 1) & finite
+    return qs, lo, cand, valid
+
+
 def axis_taps(q: torch.Tensor, size: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Candidate target indices along one axis for every source position.
 
@@ -21,21 +39,11 @@ def axis_taps(q: torch.Tensor, size: int) -> tuple[torch.Tensor, torch.Tensor, t
         size: length of the axis.
 
     Returns:
-        idx [5, N] int64 (clamped into range), valid [5, N] bool, dist2 [5, N] float32.
-        The window is ``int(q - r + 0.5) .. int(q + r + 0.5)`` inclusive with ``int``
-        truncating toward zero, intersected with ``[0, size - 1]``. Starting the five
-        candidates at the truncated lower bound always covers that window: for negative q
-        truncation rounds up, so the window can hold column 0 even when floor would not.
+        idx [5, N] int64 (clamped into range), valid [5, N] bool, dist2 [5, N] float32
+        (the window of :func:`window_candidates`).
     """
-    finite = torch.isfinite(q)
-    qs = torch.where(finite, q, torch.zeros_like(q))
-    lo = window_start(qs)
-    hi = torch.trunc(qs + RADIUS + 0.5)
-    k = torch.arange(2 * RADIUS + 1, device=q.device, dtype=q.dtype).unsqueeze(1)
-    cand = lo.unsqueeze(0) + k
-    valid = (cand <= hi) & (cand >= 0) & (cand <= size - 1) & finite
-    dist2 = (qs.unsqueeze(0) - cand) ** 2
-    return cand.clamp(0, size - 1).long(), valid, dist2
+    qs, _, cand, valid = window_candidates(q, size)
+    return cand.clamp(0, size - 1).long(), valid, (qs.unsqueeze(0) - cand) ** 2
 
 
 def forward_splat(values: torch.Tensor, flow: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
