@@ -140,3 +140,22 @@ def test_constant_velocity_displacement_matches_closed_form() -> None:
         np.testing.assert_allclose(d1[..., 0], np.broadcast_to(u * (tau - 1 - gamma * ys / h), (h, w)), rtol=1e-6, atol=1e-6)
         assert not d0[..., 1].any() and not d1[..., 1].any()
     assert target_time("middle", gamma) == pytest.approx(1.25)
+
+
+def test_extra_displacement_hook_applies_a_motion_model_correction() -> None:
+    """``flow_method_parts(extra=...)``: zero corrections change nothing; the simulator's exact
+    residual (G - D) under vibration, where constant velocity fails, lifts PSNR well above the
+    method's own, and the returned flows include the correction."""
+    from rsfix.flowmethod.correct import flow_method_parts
+
+    d = render_pair(7, SynthConfig(width=W, height=H, motion="vibration", textures="train"))
+    prev, cur = _u8(d["rs"][0]), _u8(d["rs"][1])
+    base = flow_method_parts(prev, cur)
+    zeros = [np.zeros_like(base.flow_prev), np.zeros_like(base.flow_cur)]
+    same = flow_method_parts(prev, cur, extra=zeros)
+    assert np.array_equal(same.image, base.image)
+    residual = [np.where(d["flow_valid"][k][..., None], d["flow"][k] - f, 0.0).astype(np.float32)
+                for k, f in enumerate((base.flow_prev, base.flow_cur))]
+    exact = flow_method_parts(prev, cur, extra=residual)
+    assert _psnr(d["gs_f"], exact.image) > _psnr(d["gs_f"], base.image) + 5.0
+    assert np.allclose(exact.flow_cur, base.flow_cur + residual[1])

@@ -196,7 +196,8 @@ def _resize_flow(flow: np.ndarray, size: tuple[int, int]) -> np.ndarray:
 
 
 def _backward_maps(
-    f01: np.ndarray, f10: np.ndarray, gamma: float, tau: float, consistency_px: float, frame_h: int
+    f01: np.ndarray, f10: np.ndarray, gamma: float, tau: float, consistency_px: float, frame_h: int,
+    extra: Sequence[np.ndarray] | None = None,
 ) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
     """Backward displacements, fusion weights and holes, on the grid of the flows.
 
@@ -205,6 +206,8 @@ def _backward_maps(
         gamma, tau: readout fraction and target time (frame periods).
         consistency_px: forward-backward threshold in full-resolution pixels.
         frame_h: height of the full frame (to convert the threshold).
+        extra: per frame an hxwx2 float32 displacement (pixels of this grid) added to the
+            constant-velocity one before inversion, or None.
 
     Returns:
         back: per frame, hxwx2 float32 backward displacement E (the target pixel x takes
@@ -218,6 +221,8 @@ def _backward_maps(
     back, weight, loose, inside_any = [], [], [], []
     for k, (f_ab, f_ba) in enumerate(((f01, f10), (f10, f01))):
         disp = displacement_to_target(f_ab, k, gamma, tau)
+        if extra is not None:
+            disp = disp + extra[k]
         m, resid = invert_displacement(disp, grid)
         inside = _inside(m, h, w)
         ok = (_sample(fb_error(f_ab, f_ba, grid), m) < thresh) & (resid < 0.5 * h / frame_h) & inside
@@ -290,7 +295,8 @@ def _correct(
 
 
 def _warp(
-    prev: np.ndarray, cur: np.ndarray, f01: np.ndarray, f10: np.ndarray, gamma: float, tau: float, consistency_px: float
+    prev: np.ndarray, cur: np.ndarray, f01: np.ndarray, f10: np.ndarray, gamma: float, tau: float, consistency_px: float,
+    extra: Sequence[np.ndarray] | None = None,
 ) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray, list[np.ndarray]]:
     """Warp both frames to tau (step 3 of the module docstring).
 
@@ -298,6 +304,8 @@ def _warp(
         prev, cur: HxWx3 uint8 RGB RS frames; f01, f10: HxWx2 float32 DIS flows between them.
         gamma, tau: readout fraction and target time (frame periods).
         consistency_px: forward-backward threshold in pixels.
+        extra: per frame an HxWx2 float32 forward displacement (full-resolution pixels) added
+            to the constant-velocity model's, or None (see :func:`flow_method_parts`).
 
     Returns:
         per frame the HxWx4 uint8 RGBA warped frame, the hxw float32 fusion weights and the
@@ -306,7 +314,8 @@ def _warp(
     """
     h, w = cur.shape[:2]
     work = (max(1, round(w / WORK_SCALE)), max(1, round(h / WORK_SCALE)))
-    back, weight, holes = _backward_maps(_resize_flow(f01, work), _resize_flow(f10, work), gamma, tau, consistency_px, h)
+    extra_work = None if extra is None else [_resize_flow(e, work) for e in extra]
+    back, weight, holes = _backward_maps(_resize_flow(f01, work), _resize_flow(f10, work), gamma, tau, consistency_px, h, extra_work)
     grid = _grid(h, w)
     warped, coords = [], []
     for frame, b in zip((prev, cur), back):
@@ -360,11 +369,17 @@ class FlowParts:
 
 
 def flow_method_parts(
-    prev: np.ndarray, cur: np.ndarray, cfg: FlowMethodConfig = FlowMethodConfig(), dis: cv2.DISOpticalFlow | None = None
+    prev: np.ndarray, cur: np.ndarray, cfg: FlowMethodConfig = FlowMethodConfig(), dis: cv2.DISOpticalFlow | None = None,
+    extra: Sequence[np.ndarray] | None = None,
 ) -> FlowParts:
     """Run the flow method on one pair (HxWx3 uint8 RGB, top-to-bottom) and keep its intermediates.
 
-    The image is bit-identical to :func:`correct_pair_flow_float` with the same ``cfg``.
+    Without ``extra`` the image is bit-identical to :func:`correct_pair_flow_float` with the
+    same ``cfg``. ``extra`` (per frame, prev then cur, an HxWx2 float32 displacement in
+    pixels) is added to each frame's constant-velocity undistortion flow before the warp:
+    the hook for corrections of the motion model (``scripts/oracle_row_correction.py``
+    measures what exact ones would gain). The returned flows include it; at readout 0
+    (nothing moves) it is ignored.
     """
     _check_frames(prev, cur)
     h, w = cur.shape[:2]
@@ -382,16 +397,19 @@ def flow_method_parts(
     dis = make_dis(cfg.preset, cfg.patch_stride) if dis is None else dis
     g0, g1 = _gray_pair(prev, cur)
     f01, f10 = _dis_flow(dis, g0, g1), _dis_flow(dis, g1, g0)
-    warped, weight, holes, coords = _warp(prev, cur, f01, f10, gamma, tau, cfg.consistency_px)
+    warped, weight, holes, coords = _warp(prev, cur, f01, f10, gamma, tau, cfg.consistency_px, extra)
     image, weights, holes = _fuse(warped, weight, holes)
+    flows = [displacement_to_target(f01, 0, gamma, tau), displacement_to_target(f10, 1, gamma, tau)]
+    if extra is not None:
+        flows = [f + e for f, e in zip(flows, extra)]
     return FlowParts(
         image=image.astype(np.float32) * to_float,
         warped=[x[..., :3].astype(np.float32) * to_float for x in warped],
         weights=weights,
         coords=coords,
         holes=holes.astype(bool),
-        flow_prev=displacement_to_target(f01, 0, gamma, tau),
-        flow_cur=displacement_to_target(f10, 1, gamma, tau),
+        flow_prev=flows[0],
+        flow_cur=flows[1],
     )
 
 
