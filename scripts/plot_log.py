@@ -1,11 +1,12 @@
 """Draw a training log (log.jsonl of ``rsfix train``) as a PNG loss curve.
 
-Usage: python scripts/plot_log.py runs/default/log.jsonl docs/loss_curve.png [--smooth 25]
+Usage: python scripts/plot_log.py runs/cmp-flow-long/log.jsonl docs/img/training_loss.png [--smooth 25]
        python scripts/plot_log.py runs/a/log.jsonl out.png --vs runs/b/log.jsonl [--samples N]
 
 Plots the weighted total, the full-resolution L1 (x20, as in the total), the flow EPE
-(unweighted, px) and the EPE zero flows would have (if logged) against training samples, log-scaled y, with a moving average. Uses
-matplotlib when it is installed, otherwise draws with OpenCV (always available in rsfix).
+(unweighted, px) and the EPE zero flows would have (if logged) against training samples,
+log-scaled y, with a moving average; ``--vs`` draws runs side by side on linear axes.
+Drawn with OpenCV (always installed with rsfix).
 """
 from __future__ import annotations
 
@@ -38,79 +39,40 @@ def moving_average(y: np.ndarray, n: int) -> np.ndarray:
     return (c[idx] - c[lo]) / (idx - lo)
 
 
-def plot_matplotlib(x: np.ndarray, series: dict[str, tuple[np.ndarray, np.ndarray]], out: Path, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(8, 4.5), dpi=100)
-    for key, label, bgr in SERIES:
-        if key in series:
-            ax.semilogy(*series[key], label=label, color=tuple(c / 255 for c in bgr[::-1]))
-    ax.set_xlabel("training samples")
-    ax.set_title(title)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(out)
-
-
-def plot_cv2(x: np.ndarray, series: dict[str, tuple[np.ndarray, np.ndarray]], out: Path, title: str) -> None:
-    import cv2
-
-    w, h, left, right, top, bottom = 800, 450, 70, 20, 40, 50
-    img = np.full((h, w, 3), 255, np.uint8)
-    vals = np.concatenate([v[v > 0] for _, v in series.values()])
-    lo, hi = np.log10(vals.min()), np.log10(vals.max())
-    lo, hi = np.floor(lo), np.ceil(hi) if hi > lo else lo + 1
-    px = lambda xv: left + (xv - x[0]) / max(x[-1] - x[0], 1) * (w - left - right)  # noqa: E731
-    py = lambda yv: top + (hi - np.log10(np.maximum(yv, 10**lo))) / (hi - lo) * (h - top - bottom)  # noqa: E731
-    for d in range(int(lo), int(hi) + 1):
-        y = int(py(10.0**d))
-        cv2.line(img, (left, y), (w - right, y), (225, 225, 225), 1)
-        cv2.putText(img, f"1e{d}", (5, y + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (80, 80, 80), 1, cv2.LINE_AA)
-    for xv in np.linspace(x[0], x[-1], 5):
-        cv2.putText(img, f"{int(xv)}", (int(px(xv)) - 15, h - bottom + 18), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (80, 80, 80), 1, cv2.LINE_AA)
-    cv2.rectangle(img, (left, top), (w - right, h - bottom), (0, 0, 0), 1)
-    for i, (key, label, bgr) in enumerate(SERIES):
-        if key not in series:
-            continue
-        xs, ys = series[key]
-        pts = np.stack([px(xs), py(ys)], 1).astype(np.int32)
-        cv2.polylines(img, [pts], False, bgr, 1, cv2.LINE_AA)
-        cv2.putText(img, label, (w - right - 150, top + 18 + 16 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.45, bgr, 1, cv2.LINE_AA)
-    cv2.putText(img, title, (left, 25), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1, cv2.LINE_AA)
-    cv2.putText(img, "training samples", (w // 2 - 60, h - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
-    if not cv2.imwrite(str(out), img):
-        raise SystemExit(f"cannot write {out}")
-
-
 RUN_COLOURS = ((200, 60, 20), (20, 60, 200), (30, 140, 30), (150, 60, 150))  # BGR per compared run
 
 
 def draw_panel(img: np.ndarray, box: tuple[int, int, int, int], curves: list[tuple[np.ndarray, np.ndarray, str, tuple[int, int, int]]],
-               title: str, zero_line: bool = False) -> None:
-    """Linear-axis line plot of ``curves`` (x, y, label, BGR) into ``img`` inside box (x0, y0, x1, y1)."""
+               title: str, zero_line: bool = False, log_y: bool = False) -> None:
+    """Line plot of ``curves`` (x, y, label, BGR) into ``img`` inside box (x0, y0, x1, y1);
+    ``log_y``: logarithmic y axis with a grid line per decade (values <= 0 are clipped)."""
     import cv2
 
     x0, y0, x1, y1 = box
     left, bottom, top = 60, 35, 30
+    if log_y:  # plot log10(y); positive values only
+        floor = min(float(c[1][c[1] > 0].min()) for c in curves if (c[1] > 0).any())
+        curves = [(cx, np.log10(np.maximum(cy, floor)), label, bgr) for cx, cy, label, bgr in curves]
     xs = np.concatenate([c[0] for c in curves])
     ys = np.concatenate([c[1] for c in curves] + ([np.zeros(1)] if zero_line else []))
     xlo, xhi = float(xs.min()), float(max(xs.max(), xs.min() + 1))
     ylo, yhi = float(ys.min()), float(ys.max())
-    pad = 0.05 * max(yhi - ylo, 1e-9)
-    ylo, yhi = ylo - pad, yhi + pad
+    if log_y:
+        ylo, yhi = float(np.floor(ylo)), float(max(np.ceil(yhi), np.floor(ylo) + 1))
+        ticks = [(float(d), f"1e{d}") for d in range(int(ylo), int(yhi) + 1)]
+    else:
+        pad = 0.05 * max(yhi - ylo, 1e-9)
+        ticks = [(float(v), f"{v:.3g}") for v in np.linspace(ylo, yhi, 5)]
+        ylo, yhi = ylo - pad, yhi + pad
     px = lambda v: x0 + left + (v - xlo) / (xhi - xlo) * (x1 - x0 - left - 10)  # noqa: E731
     py = lambda v: y0 + top + (yhi - v) / (yhi - ylo) * (y1 - y0 - top - bottom)  # noqa: E731
     cv2.rectangle(img, (x0 + left, y0 + top), (x1 - 10, y1 - bottom), (0, 0, 0), 1)
-    for v in np.linspace(ylo + pad, yhi - pad, 5):
+    for v, text in ticks:
         yy = int(py(v))
         cv2.line(img, (x0 + left, yy), (x1 - 10, yy), (230, 230, 230), 1)
-        cv2.putText(img, f"{v:.3g}", (x0 + 2, yy + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (80, 80, 80), 1, cv2.LINE_AA)
+        cv2.putText(img, text, (x0 + 2, yy + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (80, 80, 80), 1, cv2.LINE_AA)
     for v in np.linspace(xlo, xhi, 4):
-        cv2.putText(img, f"{int(v)}", (int(px(v)) - 15, y1 - bottom + 16), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (80, 80, 80), 1, cv2.LINE_AA)
+        cv2.putText(img, f"{int(v)}", (min(int(px(v)) - 15, x1 - 50), y1 - bottom + 16), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (80, 80, 80), 1, cv2.LINE_AA)
     if zero_line:
         cv2.line(img, (x0 + left, int(py(0.0))), (x1 - 10, int(py(0.0))), (120, 120, 120), 1)
     for i, (cx, cy, label, bgr) in enumerate(curves):
@@ -119,6 +81,29 @@ def draw_panel(img: np.ndarray, box: tuple[int, int, int, int], curves: list[tup
         cv2.putText(img, label, (x0 + left + 8, y0 + top + 18 + 16 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.42, bgr, 1, cv2.LINE_AA)
     cv2.putText(img, title, (x0 + left, y0 + 20), cv2.FONT_HERSHEY_SIMPLEX, 0.48, (0, 0, 0), 1, cv2.LINE_AA)
     cv2.putText(img, "training samples", ((x0 + x1) // 2 - 50, y1 - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1, cv2.LINE_AA)
+
+
+def plot_run(log: Path, out: Path, smooth: int) -> None:
+    """One run's SERIES over training samples, log-scaled y, moving average over ``smooth`` records."""
+    import cv2
+
+    recs = read_log(log)
+    if not recs:
+        raise SystemExit(f"{log}: no records")
+    x = np.array([r["samples"] for r in recs], float)
+    curves = []
+    for key, label, bgr in SERIES:
+        # A key may be missing from older records (a field added mid-run): plot where present.
+        has = np.array([key in r for r in recs])
+        y = np.array([r[key] for r in recs if key in r], float)
+        if key == "recon_full":
+            y = 20 * y
+        if (y > 0).any():
+            curves.append((x[has], moving_average(y, smooth), label, bgr))
+    img = np.full((450, 800, 3), 255, np.uint8)
+    draw_panel(img, (0, 0, 800, 450), curves, f"{log.parent.name}: {recs[-1]['step']} steps, {int(x[-1])} samples", log_y=True)
+    if not cv2.imwrite(str(out), img):
+        raise SystemExit(f"cannot write {out}")
 
 
 def plot_compare(logs: list[Path], out: Path, smooth: int, samples: int | None) -> None:
@@ -160,24 +145,7 @@ def main() -> None:
         plot_compare([args.log, *args.vs], args.png, args.smooth, args.samples)
         print(f"wrote {args.png}")
         return
-    recs = read_log(args.log)
-    if not recs:
-        raise SystemExit(f"{args.log}: no records")
-    x = np.array([r["samples"] for r in recs], float)
-    series = {}
-    for key, _, _ in SERIES:
-        # A key may be missing from older records (a field added mid-run): plot where present.
-        has = np.array([key in r for r in recs])
-        y = np.array([r[key] for r in recs if key in r], float)
-        if key == "recon_full":
-            y = 20 * y
-        if (y > 0).any():
-            series[key] = (x[has], moving_average(y, args.smooth))
-    title = f"{args.log.parent.name}: {recs[-1]['step']} steps, {int(x[-1])} samples"
-    try:
-        plot_matplotlib(x, series, args.png, title)
-    except ImportError:
-        plot_cv2(x, series, args.png, title)
+    plot_run(args.log, args.png, args.smooth)
     print(f"wrote {args.png}")
 
 

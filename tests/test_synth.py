@@ -155,6 +155,11 @@ def test_motion_presets_and_ranges() -> None:
     assert len(gammas) == 4 and all(0.5 <= g <= 0.9 for g in gammas)
     with pytest.raises(ValueError, match="motion"):
         render_pair(0, SynthConfig(width=32, height=32, motion="wobbly"))
+    # The CLI's --motion choices (rsfix synth, train, eval) are a copy; they must stay the simulator's.
+    from rsfix.cli.common import Motion as CliMotion
+    from rsfix.data.synth import MOTIONS
+
+    assert tuple(m.value for m in CliMotion) == MOTIONS
 
 
 def test_single_plane_translation_moves_rows_by_their_time_offset() -> None:

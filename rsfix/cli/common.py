@@ -21,6 +21,16 @@ class Precision(str, Enum):
     fp16 = "fp16"
 
 
+class Motion(str, Enum):
+    """Camera motion presets of the simulator (``rsfix.data.synth.MOTIONS``; kept as a copy here
+    so that the CLI starts without importing the simulator, and tested to match)."""
+
+    smooth = "smooth"
+    vibration = "vibration"
+    mixed = "mixed"
+    rotation = "rotation"
+
+
 class UserError(Exception):
     """An error caused by the user's input; shown as one line, exit code 1 (or ``code``)."""
 

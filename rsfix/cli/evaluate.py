@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from rsfix.cli.common import UserError, cli_errors
+from rsfix.cli.common import Motion, UserError, cli_errors
 
 
 class EvalMethod(str, Enum):
@@ -16,12 +16,6 @@ class EvalMethod(str, Enum):
     flow = "flow"
     hybrid = "hybrid"
     identity = "identity"
-
-
-class ValMotion(str, Enum):
-    smooth = "smooth"
-    vibration = "vibration"
-    mixed = "mixed"
 
 
 def _table(summary: dict[str, dict[str, float]], title: str) -> None:
@@ -42,7 +36,7 @@ def eval_command(
     hybrid_weights: Annotated[Optional[Path], typer.Option("--hybrid-weights", help="Hybrid weights for --method hybrid (default: the shipped weights/rsfix-hybrid.safetensors).")] = None,
     data: Annotated[Optional[Path], typer.Option("--data", help="Carla-RS / Fastec-RS / synth folder (full-size pairs).")] = None,
     synth_val: Annotated[int, typer.Option(help="Render N held-out simulator pairs (textures='val', unseen seeds).")] = 0,
-    motion: Annotated[ValMotion, typer.Option(help="Camera motion of --synth-val pairs.")] = ValMotion.smooth,
+    motion: Annotated[Motion, typer.Option(help="Camera motion of --synth-val pairs.")] = Motion.smooth,
     synth_width: Annotated[int, typer.Option(help="Width of --synth-val pairs.")] = 320,
     synth_height: Annotated[int, typer.Option(help="Height of --synth-val pairs.")] = 240,
     readout: Annotated[float, typer.Option(help="Readout/frame period for the flow method (and --synth-val).")] = 1.0,

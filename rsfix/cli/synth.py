@@ -17,9 +17,9 @@ from typing import Annotated, Any
 
 import typer
 
-from rsfix.cli.common import fail
+from rsfix.cli.common import Motion, fail
 
-MOTION_CHOICES = ("smooth", "vibration", "mixed", "rotation")
+MOTION_CHOICES = tuple(m.value for m in Motion)
 SCENE_CHOICES = ("planes", "plane")
 TEXTURE_CHOICES = ("train", "val", "procedural", "all")
 

@@ -7,19 +7,12 @@ from typing import Annotated, Optional
 
 import typer
 
-from rsfix.cli.common import Precision, UserError, cli_errors
+from rsfix.cli.common import Motion, Precision, UserError, cli_errors
 
 DATA = "Data"
 OPT = "Optimisation"
 LOSS = "Loss"
 RUN = "Run"
-
-
-class Motion(str, Enum):
-    smooth = "smooth"
-    vibration = "vibration"
-    mixed = "mixed"
-    rotation = "rotation"
 
 
 class Schedule(str, Enum):
