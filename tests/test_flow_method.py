@@ -159,3 +159,5 @@ def test_extra_displacement_hook_applies_a_motion_model_correction() -> None:
     exact = flow_method_parts(prev, cur, extra=residual)
     assert _psnr(d["gs_f"], exact.image) > _psnr(d["gs_f"], base.image) + 5.0
     assert np.allclose(exact.flow_cur, base.flow_cur + residual[1])
+    with pytest.raises(ValueError, match="extra must be two"):
+        flow_method_parts(prev, cur, extra=[residual[0][:-1], residual[1]])

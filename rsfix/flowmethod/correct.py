@@ -394,6 +394,8 @@ def flow_method_parts(
         wts = [one * (cfg.target_frame == 0), one * (cfg.target_frame == 1)]
         return FlowParts(image, [f.astype(np.float32) * to_float for f in (prev, cur)], wts, [grid, grid.copy()],
                          np.zeros((h, w), bool), zeros, zeros.copy())
+    if extra is not None and (len(extra) != 2 or any(np.shape(e) != (h, w, 2) for e in extra)):
+        raise ValueError(f"extra must be two {h}x{w}x2 displacements (prev, cur), got {[np.shape(e) for e in extra]}")
     dis = make_dis(cfg.preset, cfg.patch_stride) if dis is None else dis
     g0, g1 = _gray_pair(prev, cur)
     f01, f10 = _dis_flow(dis, g0, g1), _dis_flow(dis, g1, g0)
