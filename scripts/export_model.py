@@ -1,7 +1,7 @@
 """Export a training run's weights as rsfix's shipped model (fp16 safetensors + model-card metadata).
 
 Usage:
-    python scripts/export_model.py runs/ship/last.safetensors weights/rsfix-sunet-synth.safetensors \
+    python scripts/export_model.py runs/cmp-flow-long/last.safetensors weights/rsfix-sunet-synth.safetensors \
         --auto-method flow --note "..." [--eval-json smooth.json vibration.json]
 
 ``--auto-method`` records what ``rsfix correct --method auto`` should run when this file is
