@@ -83,6 +83,8 @@ def test_target_selects_first_or_middle_scanline(rotation_pairs: list[dict]) -> 
         ({"preset": "slow"}, "preset"),
         ({"consistency_px": 0.0}, "consistency_px"),
         ({"patch_stride": 0}, "patch_stride"),
+        ({"motion": "jelly"}, "motion model"),
+        ({"motion": "wobble", "focal_px": -5.0}, "focal_px"),
     ],
 )
 def test_bad_knobs_raise_clear_value_errors(kwargs: dict, words: str) -> None:
@@ -161,3 +163,62 @@ def test_extra_displacement_hook_applies_a_motion_model_correction() -> None:
     assert np.allclose(exact.flow_cur, base.flow_cur + residual[1])
     with pytest.raises(ValueError, match="extra must be two"):
         flow_method_parts(prev, cur, extra=[residual[0][:-1], residual[1]])
+
+
+def _vibrating_pair(seed: int, freq: float, width: int = 320, height: int = 240) -> dict:
+    """A plane seen by a camera turning at constant velocity plus a 0.5-degree jitter of ``freq``
+    cycles per frame (what a handheld or drone camera does within a frame's readout)."""
+    from rsfix.data.synth import Motion
+
+    motion = Motion(omega=(0.02, -0.03, 0.01), velocity=(0.0, 0.0, 0.0), jitter_amp=float(np.deg2rad(0.5)),
+                    jitter_freq=freq, jitter_phase=(0.3, 1.9, 4.0))
+    return render_pair(seed, SynthConfig(width=width, height=height, scene="plane", textures="train"), motion=motion)
+
+
+@pytest.mark.parametrize("freq", [1.6, 3.3])
+def test_wobble_model_finds_the_vibration_and_undoes_the_jello(freq: float) -> None:
+    """Constant velocity cannot describe a camera shaking within a frame; the fitted rotation
+    trajectory finds the shake's frequency and corrects far better."""
+    from rsfix.flowmethod.correct import _dis_flow, _gray_pair, _grid, fb_error, make_dis
+    from rsfix.flowmethod.wobble import fit_wobble
+
+    d = _vibrating_pair(11, freq)
+    prev, cur = _u8(d["rs"][0]), _u8(d["rs"][1])
+    plain, _, plain_flow = correct_pair_flow_float(prev, cur, want_flow=True)
+    image, _, flow_cur = correct_pair_flow_float(prev, cur, FlowMethodConfig(motion="wobble"), want_flow=True)
+    constant, wobble = _psnr(d["gs_f"], plain), _psnr(d["gs_f"], image)
+    assert wobble > constant + 5.0, (wobble, constant)
+    # The returned undistortion flows are the wobble model's: much closer to the simulator's exact ones.
+    valid = d["flow_valid"][1]
+    err, err_plain = (np.median(np.linalg.norm(f - d["flow"][1], axis=-1)[valid]) for f in (flow_cur, plain_flow))
+    assert err < 0.5 * err_plain, (err, err_plain)
+    dis = make_dis("fast", 3)
+    g0, g1 = _gray_pair(prev, cur)
+    f01, f10 = _dis_flow(dis, g0, g1), _dis_flow(dis, g1, g0)
+    grid = _grid(*f01.shape[:2])
+    fit = fit_wobble(f01, f10, (g0, g1), 1.0, fb=(fb_error(f01, f10, grid), fb_error(f10, f01, grid)))
+    assert fit.freq == pytest.approx(freq, abs=0.1)
+
+
+def test_wobble_model_leaves_steady_motion_to_constant_velocity(rotation_pairs: list[dict]) -> None:
+    """Without vibration the fit accepts no jitter term and the result is exactly the
+    constant-velocity method's (no smooth-motion pair gets worse)."""
+    for pair in rotation_pairs:
+        prev, cur = _u8(pair["rs"][0]), _u8(pair["rs"][1])
+        plain = correct_pair_flow(prev, cur)
+        wobble = correct_pair_flow(prev, cur, FlowMethodConfig(motion="wobble"))
+        assert np.array_equal(plain.image, wobble.image)
+
+
+@pytest.mark.parametrize(("size", "cfg"), [
+    ((161, 119), {}), ((161, 119), {"target": "middle"}), ((161, 119), {"target_frame": 0}), ((9, 8), {}),
+])
+def test_wobble_output_contract_on_odd_and_tiny_sizes(size: tuple[int, int], cfg: dict) -> None:
+    d = _vibrating_pair(12, 2.4, *size)
+    prev, cur = _u8(d["rs"][0]), _u8(d["rs"][1])
+    out = correct_pair_flow(prev, cur, FlowMethodConfig(motion="wobble", **cfg), want_flow=True)
+    assert out.image.shape == (size[1], size[0], 3) and out.image.dtype == np.uint8
+    for flow in (out.flow_prev, out.flow_cur):
+        assert flow.shape == (size[1], size[0], 2) and flow.dtype == np.float32 and np.isfinite(flow).all()
+    if size[0] > 100:  # enough texture to see the vibration: the model changed the result
+        assert not np.array_equal(out.image, correct_pair_flow(prev, cur, FlowMethodConfig(**cfg)).image)

@@ -26,6 +26,7 @@ class Method(str, Enum):
     auto = "auto"
     sunet = "sunet"
     flow = "flow"
+    wobble = "wobble"
     hybrid = "hybrid"
 
 
@@ -37,7 +38,7 @@ class Target(str, Enum):
 P_METHOD, P_COMPUTE, P_ENCODE, P_OUTPUT = "Method", "Compute", "Encoding", "Output and reporting"
 
 # Options shared by `correct` and `frames` (typer reads them from the signature).
-MethodOpt = Annotated[Method, typer.Option("--method", "-m", help="sunet (learned), flow (optical flow, no weights), hybrid (flow refined by a small network; --weights or the shipped rsfix-hybrid.safetensors), or auto: the network --weights is for (SUNet or hybrid) when given, SUNet when the shipped model measured better, else hybrid when its shipped weights measured better than flow, else flow.", rich_help_panel=P_METHOD)]
+MethodOpt = Annotated[Method, typer.Option("--method", "-m", help="sunet (learned), flow (optical flow, no weights), wobble (the flow method with a fitted camera-shake model: fixes vibration jello, ~10x slower than flow), hybrid (flow refined by a small network; --weights or the shipped rsfix-hybrid.safetensors), or auto: the network --weights is for (SUNet or hybrid) when given, SUNet when the shipped model measured better, else hybrid when its shipped weights measured better than flow, else flow.", rich_help_panel=P_METHOD)]
 WeightsOpt = Annotated[Optional[Path], typer.Option("--weights", "-w", help="Official pre_net_G.pth or rsfix .safetensors (default: the shipped model).", rich_help_panel=P_METHOD)]
 ScanOpt = Annotated[Scan, typer.Option("--scan", help="Sensor readout direction; frames are turned so the model sees top-to-bottom, and turned back.", rich_help_panel=P_METHOD)]
 ReadoutOpt = Annotated[float, typer.Option("--readout", help="Readout time as a fraction of the frame period, 0 <= r <= 1 (flow method; SUNet is trained for 1.0).", rich_help_panel=P_METHOD)]
@@ -171,15 +172,16 @@ def build_corrector(s: Settings) -> tuple["Corrector", dict[str, Any]]:
                 method, weights = Method.flow, None
     if method is Method.hybrid:
         return _build_hybrid(s, weights)
-    if method is Method.flow:
+    if method in (Method.flow, Method.wobble):
         from rsfix.flowmethod import FlowCorrector, FlowMethodConfig
 
+        motion = "wobble" if method is Method.wobble else "constant"
         try:
-            cfg = FlowMethodConfig(readout=s.readout, target=s.target.value)
+            cfg = FlowMethodConfig(readout=s.readout, target=s.target.value, motion=motion)
             corrector = FlowCorrector(cfg)
         except ValueError as e:
             raise UserError(str(e)) from None
-        return corrector, {"method": "flow", "readout": s.readout, "target": s.target.value, "device": "cpu"}
+        return corrector, {"method": method.value, "readout": s.readout, "target": s.target.value, "device": "cpu"}
     if s.readout != 1.0 or s.target is not Target.first:
         raise UserError("SUNet is trained for --readout 1.0 and --target first only; use --method flow for other values")
     from rsfix.model.checkpoint import CheckpointError

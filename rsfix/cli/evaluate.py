@@ -14,6 +14,7 @@ from rsfix.cli.common import Motion, UserError, cli_errors
 class EvalMethod(str, Enum):
     sunet = "sunet"
     flow = "flow"
+    wobble = "wobble"
     hybrid = "hybrid"
     identity = "identity"
 
@@ -80,6 +81,8 @@ def eval_command(
         raise UserError(str(e)) from None
     if EvalMethod.flow in methods:
         runners.append(FlowMethod(readout))
+    if EvalMethod.wobble in methods:
+        runners.append(FlowMethod(readout, motion="wobble"))
     if EvalMethod.hybrid in methods:
         if readout != 1.0:
             raise UserError("the hybrid network is trained for --readout 1.0 only")

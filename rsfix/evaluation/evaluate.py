@@ -50,14 +50,14 @@ class IdentityMethod:
 
 
 class FlowMethod:
-    """rsfix's classical method (DIS optical flow + constant-velocity warping), on uint8 frames."""
+    """rsfix's classical method (DIS optical flow + constant-velocity warping, or with
+    ``motion="wobble"`` the fitted camera-shake model, named "wobble"), on uint8 frames."""
 
-    name = "flow"
-
-    def __init__(self, readout: float = 1.0) -> None:
+    def __init__(self, readout: float = 1.0, motion: str = "constant") -> None:
         from rsfix.flowmethod import FlowMethodConfig
 
-        self.cfg = FlowMethodConfig(readout=readout, target="first")
+        self.cfg = FlowMethodConfig(readout=readout, target="first", motion=motion)
+        self.name = "flow" if motion == "constant" else motion
 
     def predict(self, rs: torch.Tensor) -> np.ndarray:
         from rsfix.flowmethod import correct_pair_flow_float

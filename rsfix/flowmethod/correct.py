@@ -25,6 +25,7 @@ import cv2
 import numpy as np
 
 from rsfix.flowmethod.timing import check_readout, displacement_to_target, target_time
+from rsfix.flowmethod.wobble import fit_wobble, wobble_extra
 from rsfix.pipeline.types import Correction
 
 PRESETS = {
@@ -38,6 +39,8 @@ INPAINT_RADIUS = 3
 MIN_SIZE = 8  # smaller frames carry too little texture for any flow
 DIS_MIN_SIDE = 32  # see _dis_flow
 TIME_EPS = 0.05  # frame periods; keeps the weight of a frame captured exactly at tau finite
+MOTION_MODELS = ("constant", "wobble")
+MODEL_GRID = 256  # longest side of the grid the wobble correction is evaluated on
 
 
 @dataclass(frozen=True)
@@ -55,6 +58,11 @@ class FlowMethodConfig:
             as occluded or mismatched and left to the other frame.
         target_frame: 1 (default): the target scanline belongs to ``cur``; 0: to ``prev``
             (how the video pipeline corrects a video's first frame, which has no predecessor).
+        motion: ``constant`` (each pixel at constant image velocity between its two
+            captures) or ``wobble``: a camera-rotation trajectory with one vibration
+            frequency, fitted to the pair, corrects the constant-velocity displacements
+            (:mod:`rsfix.flowmethod.wobble`; for vibration, about 10x slower).
+        focal_px: focal length in pixels for ``wobble`` (None: the frame width).
     """
 
     readout: float = 1.0
@@ -63,6 +71,8 @@ class FlowMethodConfig:
     patch_stride: int | None = 3
     consistency_px: float = 1.0
     target_frame: int = 1
+    motion: str = "constant"
+    focal_px: float | None = None
 
     def __post_init__(self) -> None:
         check_readout(self.readout)
@@ -73,13 +83,18 @@ class FlowMethodConfig:
             raise ValueError(f"patch_stride must be a positive integer or None, got {self.patch_stride!r}")
         if not self.consistency_px > 0:
             raise ValueError(f"consistency_px must be > 0, got {self.consistency_px!r}")
+        if self.motion not in MOTION_MODELS:
+            raise ValueError(f"unknown motion model {self.motion!r}; choose one of: {', '.join(MOTION_MODELS)}")
+        if self.focal_px is not None and not (np.isfinite(self.focal_px) and self.focal_px > 0):
+            raise ValueError(f"focal_px must be a positive number of pixels or None, got {self.focal_px!r}")
 
 
 @dataclass
 class Timings:
-    """Milliseconds spent per stage of the last call (flow both ways, warp, fuse)."""
+    """Milliseconds spent per stage of the last call (flow both ways, motion-model fit, warp, fuse)."""
 
     flow_ms: float = 0.0
+    motion_ms: float = 0.0
     warp_ms: float = 0.0
     fuse_ms: float = 0.0
 
@@ -223,6 +238,7 @@ def _backward_maps(
         disp = displacement_to_target(f_ab, k, gamma, tau)
         if extra is not None:
             disp = disp + extra[k]
+
         m, resid = invert_displacement(disp, grid)
         inside = _inside(m, h, w)
         ok = (_sample(fb_error(f_ab, f_ba, grid), m) < thresh) & (resid < 0.5 * h / frame_h) & inside
@@ -239,6 +255,33 @@ def _backward_maps(
     weight = [np.where(none, lw, wt).astype(np.float32) for wt, lw in zip(weight, loose)]
     holes = ~(inside_any[0] | inside_any[1])
     return back, weight, holes.astype(np.uint8)
+
+
+def motion_extra(
+    cfg: FlowMethodConfig, f01: np.ndarray, f10: np.ndarray, grey: tuple[np.ndarray, np.ndarray], gamma: float, tau: float,
+) -> list[np.ndarray] | None:
+    """The motion model's correction of the constant-velocity displacements, or None.
+
+    None for ``constant``, and for ``wobble`` when the fit finds no vibration (the fitted
+    smooth rotation alone measured 0.2 dB below constant velocity on 11 smooth training-texture
+    pairs, docs/flow-method.md). Otherwise per frame an HxWx2 float32 displacement
+    (full-resolution pixels), fitted on the full-resolution flows and evaluated on a coarser
+    grid (the correction is smooth).
+    """
+    if cfg.motion == "constant":
+        return None
+    h, w = f01.shape[:2]
+    grid = _grid(h, w)
+    fit = fit_wobble(f01, f10, grey, gamma, cfg.focal_px, fb=(fb_error(f01, f10, grid), fb_error(f10, f01, grid)))
+    if fit.freq == 0.0:
+        return None
+    # The correction is a smooth function of the pixel position (a rotation field that
+    # oscillates along y at a few cycles per frame): a grid of MODEL_GRID points on the longer
+    # side (isotropic, so one focal length still describes it) is ample at any frame size.
+    scale = min(1.0 / WORK_SCALE, MODEL_GRID / max(w, h))
+    grid_size = (max(1, round(w * scale)), max(1, round(h * scale)))
+    model = wobble_extra(fit, _resize_flow(f01, grid_size), _resize_flow(f10, grid_size), gamma, tau, w)
+    return [_resize_flow(e, (w, h)) for e in model]
 
 
 def _correct(
@@ -282,16 +325,22 @@ def _correct(
     t0 = time.perf_counter()
     g0, g1 = _gray_pair(prev, cur)
     f01, f10 = _dis_flow(dis, g0, g1), _dis_flow(dis, g1, g0)
+    t_flow = time.perf_counter()
+    extra = motion_extra(cfg, f01, f10, (g0, g1), gamma, tau)
     t1 = time.perf_counter()
-    warped, weight, holes, _ = _warp(prev, cur, f01, f10, gamma, tau, cfg.consistency_px)
+    warped, weight, holes, _ = _warp(prev, cur, f01, f10, gamma, tau, cfg.consistency_px, extra)
     t2 = time.perf_counter()
     image, _, _ = _fuse(warped, weight, holes)
     t3 = time.perf_counter()
     if timings is not None:
-        timings.flow_ms, timings.warp_ms, timings.fuse_ms = (t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3
+        timings.flow_ms, timings.motion_ms = (t_flow - t0) * 1e3, (t1 - t_flow) * 1e3
+        timings.warp_ms, timings.fuse_ms = (t2 - t1) * 1e3, (t3 - t2) * 1e3
     if not want_flow:
         return image, None, None
-    return image, displacement_to_target(f01, 0, gamma, tau), displacement_to_target(f10, 1, gamma, tau)
+    flows = [displacement_to_target(f01, 0, gamma, tau), displacement_to_target(f10, 1, gamma, tau)]
+    if extra is not None:
+        flows = [f + e for f, e in zip(flows, extra)]
+    return image, flows[0], flows[1]
 
 
 def _warp(
@@ -399,6 +448,9 @@ def flow_method_parts(
     dis = make_dis(cfg.preset, cfg.patch_stride) if dis is None else dis
     g0, g1 = _gray_pair(prev, cur)
     f01, f10 = _dis_flow(dis, g0, g1), _dis_flow(dis, g1, g0)
+    model = motion_extra(cfg, f01, f10, (g0, g1), gamma, tau)
+    if model is not None:
+        extra = model if extra is None else [e + m for e, m in zip(extra, model)]
     warped, weight, holes, coords = _warp(prev, cur, f01, f10, gamma, tau, cfg.consistency_px, extra)
     image, weights, holes = _fuse(warped, weight, holes)
     flows = [displacement_to_target(f01, 0, gamma, tau), displacement_to_target(f10, 1, gamma, tau)]
