@@ -47,7 +47,7 @@ def run_cli(args: list[str]) -> tuple[dict, float, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description="End-to-end rsfix correct benchmark")
-    ap.add_argument("--method", default="flow", choices=["flow", "sunet"])
+    ap.add_argument("--method", default="flow", choices=["flow", "wobble", "sunet"])
     ap.add_argument("--weights", default=None)
     ap.add_argument("--frames", type=int, nargs="+", default=[100, 1000])
     ap.add_argument("--size", default="640x480")

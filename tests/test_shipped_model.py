@@ -41,7 +41,9 @@ def test_auto_follows_the_model_card_and_sunet_says_when_flow_is_better(shipped:
     clip = make_clip(tmp_path / "in.mkv", size="64x48", frames=3, source="mandelbrot", pix_fmt="yuv444p")
     r = runner.invoke(app, ["correct", str(clip), "-o", str(tmp_path / "auto.mkv"), "--json", "-q"])
     assert r.exit_code == 0, r.output
-    assert json.loads(r.stdout)["method"] == shipped["auto_method"]
+    # Without a learned model that measured better, auto falls back to the flow method with
+    # the wobble motion model (the best measured, docs/flow-method.md).
+    assert json.loads(r.stdout)["method"] == ("sunet" if shipped["auto_method"] == "sunet" else "wobble")
     r = runner.invoke(app, ["correct", str(clip), "-o", str(tmp_path / "sunet.mkv"), "--method", "sunet", "--json", "-q"])
     assert r.exit_code == 0, r.output
     out = json.loads(r.stdout)

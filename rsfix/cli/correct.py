@@ -38,7 +38,7 @@ class Target(str, Enum):
 P_METHOD, P_COMPUTE, P_ENCODE, P_OUTPUT = "Method", "Compute", "Encoding", "Output and reporting"
 
 # Options shared by `correct` and `frames` (typer reads them from the signature).
-MethodOpt = Annotated[Method, typer.Option("--method", "-m", help="sunet (learned), flow (optical flow, no weights), wobble (the flow method with a fitted camera-shake model: fixes vibration jello, ~10x slower than flow), hybrid (flow refined by a small network; --weights or the shipped rsfix-hybrid.safetensors), or auto: the network --weights is for (SUNet or hybrid) when given, SUNet when the shipped model measured better, else hybrid when its shipped weights measured better than flow, else flow.", rich_help_panel=P_METHOD)]
+MethodOpt = Annotated[Method, typer.Option("--method", "-m", help="sunet (learned), flow (optical flow, no weights), wobble (the flow method with a fitted camera-shake model: fixes vibration jello, ~10x slower than flow), hybrid (flow refined by a small network; --weights or the shipped rsfix-hybrid.safetensors), or auto: the network --weights is for (SUNet or hybrid) when given, SUNet when the shipped model measured better, else hybrid when its shipped weights measured better than flow, else wobble.", rich_help_panel=P_METHOD)]
 WeightsOpt = Annotated[Optional[Path], typer.Option("--weights", "-w", help="Official pre_net_G.pth or rsfix .safetensors (default: the shipped model).", rich_help_panel=P_METHOD)]
 ScanOpt = Annotated[Scan, typer.Option("--scan", help="Sensor readout direction; frames are turned so the model sees top-to-bottom, and turned back.", rich_help_panel=P_METHOD)]
 ReadoutOpt = Annotated[float, typer.Option("--readout", help="Readout time as a fraction of the frame period, 0 <= r <= 1 (flow method; SUNet is trained for 1.0).", rich_help_panel=P_METHOD)]
@@ -169,7 +169,9 @@ def build_corrector(s: Settings) -> tuple["Corrector", dict[str, Any]]:
             elif hybrid_preferred and learned_ok:
                 method, weights = Method.hybrid, hybrid
             else:
-                method, weights = Method.flow, None
+                # The best measured without a learned model (docs/flow-method.md, "Wobble"):
+                # identical to flow on steady motion, far better under vibration.
+                method, weights = Method.wobble, None
     if method is Method.hybrid:
         return _build_hybrid(s, weights)
     if method in (Method.flow, Method.wobble):
