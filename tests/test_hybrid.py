@@ -146,7 +146,7 @@ def test_cli_correct_with_hybrid_weights(tmp_path: Path, monkeypatch: pytest.Mon
     assert r.exit_code == 1 and "needs --weights" in r.stderr
 
 
-@pytest.mark.parametrize("auto_method,expected", [("hybrid", "hybrid"), ("flow", "flow")])
+@pytest.mark.parametrize("auto_method,expected", [("hybrid", "hybrid"), ("flow", "wobble")])
 def test_auto_picks_hybrid_only_when_its_metadata_says_so(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                                          auto_method: str, expected: str) -> None:
     import rsfix.cli.correct as cc
@@ -159,8 +159,8 @@ def test_auto_picks_hybrid_only_when_its_metadata_says_so(tmp_path: Path, monkey
                     False, None, False, False, True, False, False)
     corrector, desc = cc.build_corrector(s)
     assert desc["method"] == expected == corrector.name
-    s.readout = 0.5  # the network is trained for a full readout only: auto falls back to flow
-    assert cc.build_corrector(s)[1]["method"] == "flow"
+    s.readout = 0.5  # the network is trained for a full readout only: auto falls back to wobble
+    assert cc.build_corrector(s)[1]["method"] == "wobble"
 
 
 def test_auto_with_hybrid_weights_runs_the_hybrid(tmp_path: Path) -> None:

@@ -509,12 +509,14 @@ def correct_pair_flow(
 
 
 class FlowCorrector:
-    """The flow method as a :class:`rsfix.pipeline.types.Corrector` (one DIS estimator reused)."""
+    """The flow method as a :class:`rsfix.pipeline.types.Corrector` (one DIS estimator reused).
 
-    name = "flow"
+    ``name`` is "flow", or "wobble" with that motion model (the CLI's method names).
+    """
 
     def __init__(self, cfg: FlowMethodConfig = FlowMethodConfig()) -> None:
         self.cfg = cfg
+        self.name = "flow" if cfg.motion == "constant" else cfg.motion
         self._dis = make_dis(cfg.preset, cfg.patch_stride)
 
     def correct_batch(self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray], want_flow: bool = False) -> list[Correction]:
