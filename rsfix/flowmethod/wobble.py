@@ -257,22 +257,30 @@ def _flow_fit(cam: _Camera, data: list[tuple[int, torch.Tensor, torch.Tensor]]) 
     tb = torch.cat([lin.t_other.repeat_interleave(2) for lin in lins])[:, None]
     smooth_cols = torch.cat([s_own * (ta - 1) + s_other * (tb - 1), 0.5 * (s_own * (ta - 1) ** 2 + s_other * (tb - 1) ** 2)], 1)
 
-    def scan_cost(f: float) -> float:
-        w = 2 * math.pi * f
-        jp = s_own * (torch.sin(w * ta) - math.sin(w)) + s_other * (torch.sin(w * tb) - math.sin(w))
-        jq = s_own * (torch.cos(w * ta) - math.cos(w)) + s_other * (torch.cos(w * tb) - math.cos(w))
-        jac = torch.cat([smooth_cols, jp, jq], 1)
-        weight, delta = weight0, torch.zeros(12, dtype=_DT)
-        for _ in range(2):
-            delta = _solve(jac, r0, weight, torch.zeros(12, dtype=_DT), torch.ones(12, dtype=_DT), ridge)
-            weight, cost = _huber(r0 + jac @ delta, HUBER_PX)
-        return cost + 0.5 * RIDGE * float((delta[6:] ** 2).sum())
+    def scan_costs(freqs: np.ndarray) -> np.ndarray:
+        """Cost of the best linearised vibration fit at each frequency [F], all at once."""
+        w = torch.from_numpy(2 * math.pi * freqs).to(_DT)[:, None, None]  # [F, 1, 1]
+        jp = s_own * (torch.sin(w * ta) - torch.sin(w)) + s_other * (torch.sin(w * tb) - torch.sin(w))
+        jq = s_own * (torch.cos(w * ta) - torch.cos(w)) + s_other * (torch.cos(w * tb) - torch.cos(w))
+        jac = torch.cat([smooth_cols.expand(len(freqs), -1, -1), jp, jq], 2)  # [F, M, 12]
+        r, weight = r0, weight0.expand(len(freqs), -1)
+        reg = torch.diag(ridge.double()) + 1e-9 * torch.eye(12, dtype=torch.float64)
+        jac_t = jac.transpose(1, 2)
+        for _ in range(2):  # IRLS; products in float32, the 12x12 solves in float64
+            a = (jac_t @ (jac * weight[..., None])).double() + reg
+            delta = -torch.linalg.solve(a, (jac_t @ (weight * r)[..., None]).double())[..., 0].to(_DT)  # [F, 12]
+            res = r + (jac @ delta[..., None])[..., 0]
+            a_res = res.abs()
+            weight = torch.where(a_res < HUBER_PX, torch.ones_like(a_res), HUBER_PX / a_res)
+        cost = torch.where(a_res < HUBER_PX, 0.5 * a_res**2, HUBER_PX * (a_res - 0.5 * HUBER_PX)).sum(1)
+        return (cost + 0.5 * RIDGE * (delta[:, 6:] ** 2).sum(1)).numpy()
 
     coarse = _observable(np.arange(FREQ_RANGE[0], FREQ_RANGE[1] + 1e-9, FREQ_STEP))
-    best = float(coarse[int(np.argmin([scan_cost(f) for f in coarse]))])
+    best = float(coarse[int(np.argmin(scan_costs(coarse)))])
     fine = _observable(np.linspace(best - FREQ_STEP, best + FREQ_STEP, 11))
-    best = float(fine[int(np.argmin([scan_cost(f) for f in fine]))])
-    if scan_cost(best) >= cost0:
+    costs = scan_costs(fine)
+    best = float(fine[int(np.argmin(costs))])
+    if costs.min() >= cost0:
         return theta0, None
     w, theta, free = 2 * math.pi * best, theta0.clone(), torch.ones(12, dtype=_DT)
     for _ in range(GN_ITERS):
