@@ -4,7 +4,9 @@ No learned weights. For a pair of top-to-bottom RS frames (prev = frame 0, cur =
 
 1. dense optical flow both ways with OpenCV DIS (F01: frame 0 -> 1, F10: frame 1 -> 0);
 2. every pixel moves at constant image velocity between its two capture times, which gives
-   the forward displacement D_k of each frame to the target time tau (see ``timing``);
+   the forward displacement D_k of each frame to the target time tau (see ``timing``); with
+   ``motion="wobble"`` a camera-rotation trajectory fitted to the pair corrects D_k where
+   the camera shook within the readout (see ``wobble``);
 3. each frame is backward-warped to tau with ``cv2.remap`` through the inverse of D_k, found
    by fixed-point iteration (D_k is smooth, so a few iterations converge);
 4. the two warped frames are fused with weights 1 / (|tau - capture time| + eps), dropping
