@@ -169,7 +169,7 @@ def build_corrector(s: Settings) -> tuple["Corrector", dict[str, Any]]:
             elif hybrid_preferred and learned_ok:
                 method, weights = Method.hybrid, hybrid
             else:
-                # The best measured without a learned model (docs/flow-method.md, "Wobble"):
+                # The best measured without a learned model (docs/flow-method.md, "The wobble motion model"):
                 # identical to flow on steady motion, far better under vibration.
                 method, weights = Method.wobble, None
     if method is Method.hybrid:

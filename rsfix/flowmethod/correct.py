@@ -240,7 +240,6 @@ def _backward_maps(
         disp = displacement_to_target(f_ab, k, gamma, tau)
         if extra is not None:
             disp = disp + extra[k]
-
         m, resid = invert_displacement(disp, grid)
         inside = _inside(m, h, w)
         ok = (_sample(fb_error(f_ab, f_ba, grid), m) < thresh) & (resid < 0.5 * h / frame_h) & inside

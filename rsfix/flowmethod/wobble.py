@@ -30,8 +30,9 @@ Fitting, for one pair (``fit_wobble``):
    model's matches (blurred grey images, about ``PHOTO_POINTS`` points per frame).
 3. The vibration is kept only if it explains the images clearly better than the smooth
    model: photometric cost below ``ACCEPT_RATIO`` times the smooth model's, and lower by at
-   least ``ACCEPT_GAIN`` per point. Otherwise the smooth model (still with its acceleration)
-   is used.
+   least ``ACCEPT_GAIN`` per point (both costs after refining six parameters each). Otherwise
+   ``freq`` is 0 and the flow method keeps its constant-velocity result: the fitted smooth
+   rotation alone measured slightly worse than constant velocity (docs/flow-method.md).
 
 The result enters the flow method as a correction of its per-pixel constant-velocity
 undistortion flows (``wobble_extra``): for each pixel, the model's exact displacement to the
