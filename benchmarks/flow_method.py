@@ -9,7 +9,7 @@ frame as is. Timings are medians over the pairs, one process, OpenCV on its defa
 flow = principal-colour projection + DIS both ways, warp = displacements, their inversion,
 consistency and the two colour remaps, fuse = blend + inpainting of unseen borders.
 
-Run:  PYTHONPATH=. python benchmarks/flow_method.py [--pairs 20] [--width 640 --height 480]
+Run:  PYTHONPATH=. python benchmarks/flow_method.py [--pairs 20] [--width 640 --height 480] [--motion wobble]
 """
 from __future__ import annotations
 
@@ -66,11 +66,11 @@ def render_case(case: Case, pairs: int, width: int, height: int, seed0: int) -> 
     return [render_pair(seed0 + i, scfg) for i in range(pairs)]
 
 
-def run_case(case: Case, data: list[dict], preset: str, stride: int | None) -> dict[str, float]:
+def run_case(case: Case, data: list[dict], preset: str, stride: int | None, motion: str = "constant") -> dict[str, float]:
     """Mean PSNRs of method and identity, and median stage timings, over the pairs ``data``."""
-    cfg = FlowMethodConfig(readout=case.gamma, target=case.target, preset=preset, patch_stride=stride)
+    cfg = FlowMethodConfig(readout=case.gamma, target=case.target, preset=preset, patch_stride=stride, motion=motion)
     dis = make_dis(preset, stride)
-    rows: dict[str, list[float]] = {k: [] for k in ("psnr", "psnr_mask", "id", "id_mask", "flow_ms", "warp_ms", "fuse_ms", "total_ms")}
+    rows: dict[str, list[float]] = {k: [] for k in ("psnr", "psnr_mask", "id", "id_mask", "flow_ms", "motion_ms", "warp_ms", "fuse_ms", "total_ms")}
     for pair in data:
         gt = pair["gs_f"] if case.target == "first" else pair["gs_m"]
         mask = np.asarray(pair["mask"], bool)
@@ -85,6 +85,7 @@ def run_case(case: Case, data: list[dict], preset: str, stride: int | None) -> d
         rows["id"].append(psnr(gt, cur_f))
         rows["id_mask"].append(psnr(gt, cur_f, mask))
         rows["flow_ms"].append(t.flow_ms)
+        rows["motion_ms"].append(t.motion_ms)
         rows["warp_ms"].append(t.warp_ms)
         rows["fuse_ms"].append(t.fuse_ms)
     out = {k: float(np.mean(v)) for k, v in rows.items() if not k.endswith("_ms")}
@@ -119,6 +120,7 @@ def main() -> None:
     ap.add_argument("--preset", default=FlowMethodConfig().preset, choices=list(PRESETS))
     ap.add_argument("--stride", type=int, default=FlowMethodConfig().patch_stride, help="DIS patch stride (0: the preset's own)")
     ap.add_argument("--presets", action="store_true", help="also compare all DIS presets (own stride and --stride) on the 'smooth' case")
+    ap.add_argument("--motion", default="constant", choices=["constant", "wobble"], help="motion model (wobble: --method wobble)")
     ap.add_argument("--json", action="store_true", help="print JSON instead of a Markdown table")
     ap.add_argument("--figures", type=Path, help="save the pictures of docs/flow-method.md (median and worst pairs) in this folder")
     args = ap.parse_args()
@@ -127,7 +129,7 @@ def main() -> None:
     results, presets = {}, {}
     for case in CASES:
         data = render_case(case, args.pairs, args.width, args.height, args.seed)
-        results[case.name] = run_case(case, data, args.preset, stride)
+        results[case.name] = run_case(case, data, args.preset, stride, args.motion)
         if args.presets and case is CASES[0]:
             for p in PRESETS:
                 presets[f"{p} (own stride)"] = run_case(case, data, p, None)
@@ -144,12 +146,13 @@ def main() -> None:
     if args.json:
         print(json.dumps({"cases": results, "presets": presets}, indent=2))
         return
-    print(f"{args.pairs} pairs, {args.width}x{args.height}, preset {args.preset}, patch stride {stride or 'preset'}, scene planes, textures val\n")
-    print("| case | method PSNR (mask) | worst pair (mask) | identity PSNR (mask) | flow ms | warp ms | fuse ms | total ms | pairs/s |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print(f"{args.pairs} pairs, {args.width}x{args.height}, preset {args.preset}, patch stride {stride or 'preset'}, "
+          f"motion model {args.motion}, scene planes, textures val\n")
+    print("| case | method PSNR (mask) | worst pair (mask) | identity PSNR (mask) | flow ms | motion ms | warp ms | fuse ms | total ms | pairs/s |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for name, r in results.items():
         print(f"| {name} | {r['psnr']:.2f} ({r['psnr_mask']:.2f}) | {r['min_psnr_mask']:.2f} | {r['id']:.2f} ({r['id_mask']:.2f}) | "
-              f"{r['flow_ms']:.1f} | {r['warp_ms']:.1f} | {r['fuse_ms']:.1f} | {r['total_ms']:.1f} | {1e3 / r['total_ms']:.1f} |")
+              f"{r['flow_ms']:.1f} | {r['motion_ms']:.1f} | {r['warp_ms']:.1f} | {r['fuse_ms']:.1f} | {r['total_ms']:.1f} | {1e3 / r['total_ms']:.1f} |")
     if presets:
         print("\n| DIS preset (smooth) | method PSNR (mask) | flow ms | total ms | pairs/s |")
         print("|---|---|---|---|---|")
