@@ -28,6 +28,8 @@ Fitting, for one pair (``fit_wobble``):
    half the true one), so the vibration terms are refined photometrically: Gauss-Newton on
    the Huber-weighted difference between each frame and the other frame sampled at the
    model's matches (blurred grey images, about ``PHOTO_POINTS`` points per frame).
+   A vibration that removes less than ``1 - FLOW_REJECT`` of the flow residual's cost is
+   rejected here, before the (costlier) photometric steps.
 3. The vibration is kept only if it explains the images clearly better than the smooth
    model: photometric cost below ``ACCEPT_RATIO`` times the smooth model's, and lower by at
    least ``ACCEPT_GAIN`` per point (both costs after refining six parameters each). Otherwise
@@ -71,6 +73,7 @@ PHOTO_ITERS = 3
 MATCH_ITERS = 2  # fixed-point iterations for the matched row's capture time
 FB_PX = 1.0  # forward-backward error (pixels) above which a flow point is not fitted
 ACCEPT_RATIO = 0.5
+FLOW_REJECT = 0.8  # step 1 already rejects a vibration that leaves more than this share of the flow cost
 ACCEPT_GAIN = 2e-5  # per fitted point and frame, in Huber cost units
 
 _DT = torch.float32
@@ -287,6 +290,10 @@ def _flow_fit(cam: _Camera, data: list[tuple[int, torch.Tensor, torch.Tensor]]) 
     for _ in range(GN_ITERS):
         r, jac, _ = _flow_step(cam, data, theta, w)
         theta = _solve(jac, r, _huber(r, HUBER_PX)[0], theta, free, ridge)
+    r = torch.cat([(_match(cam, theta, w, p, k, m[:, 1]) - m).reshape(-1) for k, p, m in data])
+    cost = _huber(r, HUBER_PX)[1] + 0.5 * RIDGE * float((theta[6:] ** 2).sum())
+    if cost > FLOW_REJECT * cost0:  # the flows show no clear vibration: skip the photometric test
+        return theta0, None
     return theta0, (best, theta)
 
 
