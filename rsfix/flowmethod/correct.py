@@ -63,7 +63,7 @@ class FlowMethodConfig:
         motion: ``constant`` (each pixel at constant image velocity between its two
             captures) or ``wobble``: a camera-rotation trajectory with one vibration
             frequency, fitted to the pair, corrects the constant-velocity displacements
-            (:mod:`rsfix.flowmethod.wobble`; about 6x slower end to end at 640x480).
+            (:mod:`rsfix.flowmethod.wobble`; 4-6x slower end to end at 640x480).
         focal_px: focal length in pixels for ``wobble`` (None: the frame width).
     """
 
