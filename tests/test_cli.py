@@ -313,3 +313,14 @@ def test_video_to_image_folder_names_frames_in_order(clips: dict[str, Path], tmp
     r = invoke("correct", str(clips["silent"]), "-o", str(out), "--method", "flow", "-q")
     assert r.exit_code == 0, r.output
     assert sorted(os.listdir(out)) == [f"{i:06d}.png" for i in range(8)]
+
+
+def test_wobble_method_and_its_focal_length(clips: dict[str, Path], tmp_path: Path) -> None:
+    out = tmp_path / "wobble.mkv"
+    r = invoke("correct", str(clips["silent"]), "-o", str(out), "--method", "wobble", "--focal-px", "120", "--json", "-q")
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["method"] == "wobble" and out.exists()
+    bad = tmp_path / "bad.mkv"
+    r = invoke("correct", str(clips["silent"]), "-o", str(bad), "--method", "wobble", "--focal-px", "-3")
+    assert r.exit_code == 1 and r.stderr.startswith("rsfix: error:") and "focal_px" in r.stderr
+    assert r.stderr.count("\n") == 1 and "Traceback" not in r.output and not bad.exists()

@@ -43,6 +43,7 @@ WeightsOpt = Annotated[Optional[Path], typer.Option("--weights", "-w", help="Off
 ScanOpt = Annotated[Scan, typer.Option("--scan", help="Sensor readout direction; frames are turned so the model sees top-to-bottom, and turned back.", rich_help_panel=P_METHOD)]
 ReadoutOpt = Annotated[float, typer.Option("--readout", help="Readout time as a fraction of the frame period, 0 <= r <= 1 (flow method; SUNet is trained for 1.0).", rich_help_panel=P_METHOD)]
 TargetOpt = Annotated[Target, typer.Option("--target", help="Time of the output frame: first or middle scanline of the current frame (middle: flow method only).", rich_help_panel=P_METHOD)]
+FocalOpt = Annotated[Optional[float], typer.Option("--focal-px", help="Focal length in pixels for the wobble model (default: the frame width, about 53 degrees across; a wrong value costs ~2 dB under vibration).", rich_help_panel=P_METHOD)]
 DeviceOpt = Annotated[str, typer.Option("--device", help="auto (CUDA, then MPS, then CPU), cpu, cuda, cuda:N, mps.", rich_help_panel=P_COMPUTE)]
 PrecisionOpt = Annotated[Precision, typer.Option("--precision", help="auto: fp16/bf16 on GPU, bf16 on CPUs with AMX, else fp32.", rich_help_panel=P_COMPUTE)]
 ThreadsOpt = Annotated[int, typer.Option("--threads", min=0, help="CPU threads for the model (0: PyTorch's default, one per core). On a machine busy with other jobs, 1 is often faster.", rich_help_panel=P_COMPUTE)]
@@ -82,6 +83,7 @@ class Settings:
     fps: str | None = None
     allow_truncated: bool = False
     threads: int = 0
+    focal_px: float | None = None
 
 
 # ---------------------------------------------------------------------------- correctors
@@ -179,7 +181,7 @@ def build_corrector(s: Settings) -> tuple["Corrector", dict[str, Any]]:
 
         motion = "wobble" if method is Method.wobble else "constant"
         try:
-            cfg = FlowMethodConfig(readout=s.readout, target=s.target.value, motion=motion)
+            cfg = FlowMethodConfig(readout=s.readout, target=s.target.value, motion=motion, focal_px=s.focal_px)
             corrector = FlowCorrector(cfg)
         except ValueError as e:
             raise UserError(str(e)) from None
@@ -460,6 +462,7 @@ def correct(
     scan: ScanOpt = Scan.top_to_bottom,
     readout: ReadoutOpt = 1.0,
     target: TargetOpt = Target.first,
+    focal_px: FocalOpt = None,
     device: DeviceOpt = "auto",
     precision: PrecisionOpt = Precision.auto,
     batch_size: BatchOpt = "auto",
@@ -484,7 +487,7 @@ def correct(
     Output frame i is the global-shutter image at the first scanline of input frame i, made from frames (i-1, i); frame 0 comes from the time-reversed pair (1, 0). Audio, exact frame rate and rotation metadata are kept.
     """
     s = Settings(method, weights, scan, readout, target, device, precision, batch_size, save_flow, flow_dir, raw_flow,
-                 as_json, quiet, progress, force, codec, crf, preset, pix_fmt, fps, allow_truncated, threads)
+                 as_json, quiet, progress, force, codec, crf, preset, pix_fmt, fps, allow_truncated, threads, focal_px)
     run_many(inputs, output, s, parse_shard(shard))
 
 
@@ -496,6 +499,7 @@ def frames(
     scan: ScanOpt = Scan.top_to_bottom,
     readout: ReadoutOpt = 1.0,
     target: TargetOpt = Target.first,
+    focal_px: FocalOpt = None,
     device: DeviceOpt = "auto",
     precision: PrecisionOpt = Precision.auto,
     batch_size: BatchOpt = "auto",
@@ -512,7 +516,7 @@ def frames(
     if folder == STDIO or not Path(folder).is_dir():
         raise UserError(f"{folder}: not a folder (rsfix frames takes a folder of images; use rsfix correct for videos)")
     s = Settings(method, weights, scan, readout, target, device, precision, batch_size, save_flow, flow_dir, raw_flow,
-                 as_json, quiet, progress, force, threads=threads)
+                 as_json, quiet, progress, force, threads=threads, focal_px=focal_px)
     corrector, desc = build_corrector(s)
     batch = _batch_size(s, corrector)
     stats = correct_one(folder, output, s, corrector, batch, folder_out=True)
