@@ -24,12 +24,12 @@ Fitting, for one pair (``fit_wobble``):
    frequency is refined by a full Gauss-Newton fit. Each pixel's match lies in a row read at
    its own time, so the predicted match is solved for its row time by fixed-point iteration
    (the lag between the two captures is 1 + gamma dy / H frame periods, not 1).
+   A vibration that removes less than ``1 - FLOW_REJECT`` of the flow residual's cost is
+   rejected here, before the (costlier) photometric steps.
 2. DIS smooths the vibration's row-to-row motion away (the fitted amplitude comes out at about
    half the true one), so the vibration terms are refined photometrically: Gauss-Newton on
    the Huber-weighted difference between each frame and the other frame sampled at the
    model's matches (blurred grey images, about ``PHOTO_POINTS`` points per frame).
-   A vibration that removes less than ``1 - FLOW_REJECT`` of the flow residual's cost is
-   rejected here, before the (costlier) photometric steps.
 3. The vibration is kept only if it explains the images clearly better than the smooth
    model: photometric cost below ``ACCEPT_RATIO`` times the smooth model's, and lower by at
    least ``ACCEPT_GAIN`` per point (both costs after refining six parameters each). Otherwise
