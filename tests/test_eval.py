@@ -123,3 +123,13 @@ def test_cli_eval_needs_data_and_weights() -> None:
     assert res.exit_code == 1 and res.stderr == "rsfix: error: pass exactly one of --data DIR or --synth-val N\n"
     res = runner.invoke(app, ["eval", "--method", "sunet", "--synth-val", "1"])
     assert res.exit_code == 1 and "--weights" in res.stderr and res.stdout == ""
+
+
+def test_cli_eval_scores_the_wobble_model_under_vibration() -> None:
+    from rsfix.cli.main import app
+
+    res = CliRunner().invoke(app, ["eval", "--synth-val", "1", "--motion", "vibration", "-m", "flow", "-m", "wobble", "--json", "-q"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)["methods"]
+    assert set(out) == {"identity", "flow", "wobble"}
+    assert out["wobble"]["psnr"] > out["flow"]["psnr"] + 3.0  # the shake model fixes what constant velocity cannot

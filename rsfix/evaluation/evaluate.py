@@ -57,7 +57,7 @@ class FlowMethod:
         from rsfix.flowmethod import FlowMethodConfig
 
         self.cfg = FlowMethodConfig(readout=readout, target="first", motion=motion)
-        self.name = "flow" if motion == "constant" else motion
+        self.name = self.cfg.method_name
 
     def predict(self, rs: torch.Tensor) -> np.ndarray:
         from rsfix.flowmethod import correct_pair_flow_float

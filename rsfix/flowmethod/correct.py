@@ -90,6 +90,11 @@ class FlowMethodConfig:
         if self.focal_px is not None and not (np.isfinite(self.focal_px) and self.focal_px > 0):
             raise ValueError(f"focal_px must be a positive number of pixels or None, got {self.focal_px!r}")
 
+    @property
+    def method_name(self) -> str:
+        """The CLI's name of this configuration's method: "flow", or "wobble" with that motion model."""
+        return "flow" if self.motion == "constant" else self.motion
+
 
 @dataclass
 class Timings:
@@ -512,12 +517,12 @@ def correct_pair_flow(
 class FlowCorrector:
     """The flow method as a :class:`rsfix.pipeline.types.Corrector` (one DIS estimator reused).
 
-    ``name`` is "flow", or "wobble" with that motion model (the CLI's method names).
+    ``name`` is ``cfg.method_name``: "flow", or "wobble" with that motion model.
     """
 
     def __init__(self, cfg: FlowMethodConfig = FlowMethodConfig()) -> None:
         self.cfg = cfg
-        self.name = "flow" if cfg.motion == "constant" else cfg.motion
+        self.name = cfg.method_name
         self._dis = make_dis(cfg.preset, cfg.patch_stride)
 
     def correct_batch(self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray], want_flow: bool = False) -> list[Correction]:

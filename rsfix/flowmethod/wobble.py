@@ -161,11 +161,16 @@ def _to_target(cam: _Camera, theta: torch.Tensor, w: float, xy: torch.Tensor, fr
     return cam.project(rotate(-r_tau.expand_as(d), d))
 
 
-def _huber(r: torch.Tensor, scale: float) -> tuple[torch.Tensor, float]:
-    """IRLS weights of residuals r and their Huber cost."""
+def _angular(f: float) -> float:
+    """w = 2 pi f in rad per frame period; any value when there is no vibration term (f = 0)."""
+    return 2 * math.pi * f if f else 1.0
+
+
+def _huber(r: torch.Tensor, scale: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """IRLS weights of residuals r [..., M] and their Huber cost [...] (summed over the last axis)."""
     a = r.abs()
     weight = torch.where(a < scale, torch.ones_like(a), scale / a)
-    cost = torch.where(a < scale, 0.5 * a**2, scale * (a - 0.5 * scale)).sum().item()
+    cost = torch.where(a < scale, 0.5 * a**2, scale * (a - 0.5 * scale)).sum(-1)
     return weight, cost
 
 
@@ -176,10 +181,14 @@ def _grid_points(h: int, w: int, n: int) -> tuple[np.ndarray, np.ndarray]:
     return ys.ravel(), xs.ravel()
 
 
-def _basis(t: torch.Tensor, w: float) -> torch.Tensor:
-    """d r(t) / d theta per axis: [N, 4] (omega, alpha, p, q terms) at times t [N]."""
-    dt = t - 1.0
-    return torch.stack([dt, 0.5 * dt**2, torch.sin(w * t) - math.sin(w), torch.cos(w * t) - math.cos(w)], -1)
+def _basis(t: torch.Tensor, w: float | torch.Tensor) -> torch.Tensor:
+    """d r(t) / d theta per axis: [..., N, 4] (omega, alpha, p, q terms) at times t [N].
+
+    ``w`` is one angular frequency or a tensor [F, 1] of them (then the result is [F, N, 4]).
+    """
+    w = torch.as_tensor(w, dtype=t.dtype)
+    wt, dt = w * t, (t - 1.0).expand(torch.broadcast_shapes(w.shape, t.shape))
+    return torch.stack([dt, 0.5 * dt**2, torch.sin(wt) - torch.sin(w), torch.cos(wt) - torch.cos(w)], -1)
 
 
 @dataclass
@@ -196,11 +205,12 @@ class _Linearised:
     t_own: torch.Tensor
     t_other: torch.Tensor
 
-    def jacobian(self, w: float) -> torch.Tensor:
-        """d landed / d theta [N, 2, 12] (the other row time held fixed: it moves by ~speed / H per row)."""
+    def jacobian(self, w: float | torch.Tensor) -> torch.Tensor:
+        """d landed / d theta [..., N, 2, 12] for one w or [F, 1] of them (the other row time held
+        fixed: it moves by ~speed / H per row)."""
         bo, bt = _basis(self.t_own, w), _basis(self.t_other, w)
-        jac = self.s_own[:, :, None, :] * bo[:, None, :, None] + self.s_other[:, :, None, :] * bt[:, None, :, None]
-        return jac.reshape(len(bo), 2, 12)
+        jac = self.s_own[:, :, None, :] * bo[..., :, None, :, None] + self.s_other[:, :, None, :] * bt[..., :, None, :, None]
+        return jac.reshape(*bo.shape[:-1], 2, 12)
 
 
 def _linearise(cam: _Camera, theta: torch.Tensor, w: float, xy: torch.Tensor, frame: int, y_other: torch.Tensor) -> _Linearised:
@@ -253,30 +263,22 @@ def _flow_fit(cam: _Camera, data: list[tuple[int, torch.Tensor, torch.Tensor]]) 
         theta0 = _solve(jac, r, _huber(r, HUBER_PX)[0], theta0, smooth_free, ridge)
     r0, _, lins = _flow_step(cam, data, theta0, 1.0)
     weight0, cost0 = _huber(r0, HUBER_PX)
-    # The sensitivities do not depend on w, so every frequency of the scan is one small
-    # weighted least-squares problem around the smooth fit.
-    s_own = torch.cat([lin.s_own.reshape(-1, 3) for lin in lins])
-    s_other = torch.cat([lin.s_other.reshape(-1, 3) for lin in lins])
-    ta = torch.cat([lin.t_own.repeat_interleave(2) for lin in lins])[:, None]
-    tb = torch.cat([lin.t_other.repeat_interleave(2) for lin in lins])[:, None]
-    smooth_cols = torch.cat([s_own * (ta - 1) + s_other * (tb - 1), 0.5 * (s_own * (ta - 1) ** 2 + s_other * (tb - 1) ** 2)], 1)
 
     def scan_costs(freqs: np.ndarray) -> np.ndarray:
-        """Cost of the best linearised vibration fit at each frequency [F], all at once."""
-        w = torch.from_numpy(2 * math.pi * freqs).to(_DT)[:, None, None]  # [F, 1, 1]
-        jp = s_own * (torch.sin(w * ta) - torch.sin(w)) + s_other * (torch.sin(w * tb) - torch.sin(w))
-        jq = s_own * (torch.cos(w * ta) - torch.cos(w)) + s_other * (torch.cos(w * tb) - torch.cos(w))
-        jac = torch.cat([smooth_cols.expand(len(freqs), -1, -1), jp, jq], 2)  # [F, M, 12]
+        """Cost of the best linearised vibration fit at each frequency [F], all at once.
+
+        The sensitivities do not depend on w, so every frequency is one small weighted
+        least-squares problem around the smooth fit.
+        """
+        w = torch.from_numpy(2 * math.pi * freqs).to(_DT)[:, None]  # [F, 1]
+        jac = torch.cat([lin.jacobian(w).reshape(len(freqs), -1, 12) for lin in lins], 1)  # [F, M, 12]
         r, weight = r0, weight0.expand(len(freqs), -1)
         reg = torch.diag(ridge.double()) + 1e-9 * torch.eye(12, dtype=torch.float64)
         jac_t = jac.transpose(1, 2)
         for _ in range(2):  # IRLS; products in float32, the 12x12 solves in float64
             a = (jac_t @ (jac * weight[..., None])).double() + reg
             delta = -torch.linalg.solve(a, (jac_t @ (weight * r)[..., None]).double())[..., 0].to(_DT)  # [F, 12]
-            res = r + (jac @ delta[..., None])[..., 0]
-            a_res = res.abs()
-            weight = torch.where(a_res < HUBER_PX, torch.ones_like(a_res), HUBER_PX / a_res)
-        cost = torch.where(a_res < HUBER_PX, 0.5 * a_res**2, HUBER_PX * (a_res - 0.5 * HUBER_PX)).sum(1)
+            weight, cost = _huber(r + (jac @ delta[..., None])[..., 0], HUBER_PX)
         return (cost + 0.5 * RIDGE * (delta[:, 6:] ** 2).sum(1)).numpy()
 
     coarse = _observable(np.arange(FREQ_RANGE[0], FREQ_RANGE[1] + 1e-9, FREQ_STEP))
@@ -284,15 +286,15 @@ def _flow_fit(cam: _Camera, data: list[tuple[int, torch.Tensor, torch.Tensor]]) 
     fine = _observable(np.linspace(best - FREQ_STEP, best + FREQ_STEP, 11))
     costs = scan_costs(fine)
     best = float(fine[int(np.argmin(costs))])
-    if costs.min() >= cost0:
+    if costs.min() >= float(cost0):
         return theta0, None
     w, theta, free = 2 * math.pi * best, theta0.clone(), torch.ones(12, dtype=_DT)
     for _ in range(GN_ITERS):
         r, jac, _ = _flow_step(cam, data, theta, w)
         theta = _solve(jac, r, _huber(r, HUBER_PX)[0], theta, free, ridge)
     r = torch.cat([(_match(cam, theta, w, p, k, m[:, 1]) - m).reshape(-1) for k, p, m in data])
-    cost = _huber(r, HUBER_PX)[1] + 0.5 * RIDGE * float((theta[6:] ** 2).sum())
-    if cost > FLOW_REJECT * cost0:  # the flows show no clear vibration: skip the photometric test
+    cost = float(_huber(r, HUBER_PX)[1]) + 0.5 * RIDGE * float((theta[6:] ** 2).sum())
+    if cost > FLOW_REJECT * float(cost0):  # the flows show no clear vibration: skip the photometric test
         return theta0, None
     return theta0, (best, theta)
 
@@ -318,7 +320,7 @@ def _photo_refine(cam: _Camera, theta: torch.Tensor, f: float, grey: tuple[np.nd
     h, w_img = imgs[0].shape
     ys, xs = _grid_points(h, w_img, PHOTO_POINTS)
     pts = torch.from_numpy(np.stack([xs, ys], 1).astype(np.float32))
-    w = 2 * math.pi * f if f else 1.0
+    w = _angular(f)
     data = [(k, torch.from_numpy(imgs[k][ys, xs].astype(np.float32)), pts[:, 1] + torch.from_numpy(flows[k][ys, xs, 1].astype(np.float32)))
             for k in (0, 1)]
     no_ridge = torch.zeros(12, dtype=_DT)
@@ -339,7 +341,7 @@ def _photo_refine(cam: _Camera, theta: torch.Tensor, f: float, grey: tuple[np.nd
         r = torch.cat(res)
         weight, cost = _huber(r, HUBER_GREY)
         if it == iters:
-            return theta, cost / len(r)
+            return theta, float(cost) / len(r)
         theta = _solve(torch.cat(jacs), r, weight, theta, free, no_ridge)
     raise AssertionError("unreachable")
 
@@ -395,7 +397,7 @@ def wobble_extra(fit: WobbleFit, f01: np.ndarray, f10: np.ndarray, gamma: float,
     h, w_img = f01.shape[:2]
     cam = _Camera(w_img, h, gamma, fit.focal * w_img / frame_width)
     theta = torch.from_numpy(fit.theta).to(_DT)
-    w = 2 * math.pi * fit.freq if fit.freq else 1.0
+    w = _angular(fit.freq)
     ys, xs = np.mgrid[0:h, 0:w_img]
     pts = torch.from_numpy(np.stack([xs.ravel(), ys.ravel()], 1).astype(np.float32))
     out = []
