@@ -36,6 +36,11 @@ def decode(path: Path) -> tuple[list[np.ndarray], Fraction, bool]:
     return frames, Fraction(fps), has_audio
 
 
+def visible(folder: Path) -> list[str]:
+    """The sorted names in ``folder`` a user sees (rsfix keeps a hidden manifest beside its outputs)."""
+    return sorted(p for p in os.listdir(folder) if not p.startswith("."))
+
+
 def one_error_line(r) -> str:
     assert r.exit_code != 0
     assert "Traceback" not in r.output
@@ -104,14 +109,33 @@ def test_stdin_to_stdout_pipeline(clips: dict[str, Path], tmp_path: Path) -> Non
     assert len(frames) == 12 and fps == Fraction(30000, 1001) and has_audio
 
 
-def test_closed_stdout_ends_quietly(clips: dict[str, Path]) -> None:
-    cmd = [*RSFIX, "correct", str(clips["audio"]), "-o", "-", "--method", "flow", "-q"]
+def test_closed_stdout_ends_quietly(tmp_path: Path) -> None:
+    # ~170 kB of Matroska, well over a pipe's 64 kB buffer: the pipe closes mid-stream.
+    clip = make_clip(tmp_path / "big.mkv", size="320x240", frames=60, source="mandelbrot")
+    cmd = [*RSFIX, "correct", str(clip), "-o", "-", "--method", "flow"]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV)
     assert p.stdout is not None
     p.stdout.read(100)
     p.stdout.close()
     _, err = p.communicate(timeout=120)
-    assert b"Traceback" not in err and err.strip() == b""
+    assert err.strip() == b"" and p.returncode == 141  # 128 + SIGPIPE, like other Unix filters
+
+
+def test_terminals_are_refused_for_video(clips: dict[str, Path], tmp_path: Path) -> None:
+    import pty
+
+    leader, follower = pty.openpty()
+    try:
+        p = subprocess.run([*RSFIX, "correct", "-", "-o", str(tmp_path / "o.mp4"), "--method", "flow"], stdin=follower,
+                           capture_output=True, env=ENV, timeout=60)
+        assert p.returncode == 1 and b"terminal" in p.stderr and p.stderr.count(b"\n") == 1
+        p = subprocess.run([*RSFIX, "correct", str(clips["silent"]), "-o", "-", "--method", "flow"], stdout=follower,
+                           stderr=subprocess.PIPE, env=ENV, timeout=60)
+        assert p.returncode == 1 and b"terminal" in p.stderr and p.stderr.count(b"\n") == 1
+    finally:
+        os.close(leader)
+        os.close(follower)
+    assert not (tmp_path / "o.mp4").exists()
 
 
 def test_json_goes_to_stderr_when_stdout_carries_video(clips: dict[str, Path]) -> None:
@@ -133,7 +157,7 @@ def test_image_folder_round_trip_with_flows(tmp_path: Path) -> None:
     out = tmp_path / "fixed"
     r = invoke("frames", str(src), "-o", str(out), "--method", "flow", "--save-flow", "--raw-flow", "-q")
     assert r.exit_code == 0, r.output
-    assert sorted(os.listdir(out)) == ["f1.png", "f10.png", "f2.png"]
+    assert visible(out) == ["f1.png", "f10.png", "f2.png"]
     flow_dir = Path(str(out) + ".flow")
     legend = json.loads((flow_dir / "flow.json").read_text())
     assert legend["scale_px"] > 0 and legend["frames"] == 3
@@ -150,7 +174,7 @@ def test_many_inputs_and_shards(clips: dict[str, Path], tmp_path: Path) -> None:
         out = tmp_path / f"shard{i}"
         r = invoke("correct", a, b, "-o", str(out), "--shard", f"{i}/2", "--method", "flow", "-q")
         assert r.exit_code == 0, r.output
-        outs.append(sorted(os.listdir(out)))
+        outs.append(visible(out))
     # Each input is done by exactly one shard.
     assert sorted(outs[0] + outs[1]) == ["audio.mp4", "silent.mp4"] and all(len(o) == 1 for o in outs)
 
@@ -222,7 +246,7 @@ def test_existing_output_needs_force_and_input_is_refused_as_output(clips: dict[
     assert "--force" in one_error_line(invoke("correct", str(clips["silent"]), "-o", str(out), "--method", "flow"))
     assert out.read_bytes() == b"keep me"
     before = clips["silent"].read_bytes()
-    assert "INPUT" in one_error_line(invoke("correct", str(clips["silent"]), "-o", str(clips["silent"]), "--force", "--method", "flow"))
+    assert "overwrite the input" in one_error_line(invoke("correct", str(clips["silent"]), "-o", str(clips["silent"]), "--force", "--method", "flow"))
     assert clips["silent"].read_bytes() == before
 
 
@@ -241,6 +265,12 @@ def test_bad_weights_file(clips: dict[str, Path], tmp_path: Path) -> None:
 def test_cuda_without_cuda(clips: dict[str, Path], official_weights_path: Path, tmp_path: Path) -> None:
     line = one_error_line(invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "o.mp4"), "--weights", str(official_weights_path), "--device", "cuda"))
     assert "cuda" in line.lower()
+    # Every method checks the device, even those that run on the CPU anyway.
+    for method in ("flow", "wobble"):
+        line = one_error_line(invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "o.mp4"), "-m", method, "--device", "cuda"))
+        assert "cuda" in line.lower()
+        assert "tpu" in one_error_line(invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "o.mp4"), "-m", method, "--device", "tpu"))
+    assert not (tmp_path / "o.mp4").exists()
 
 
 @pytest.mark.parametrize("shard", ["3", "2/2", "a/b", "-1/3", "0/0"])
@@ -275,20 +305,58 @@ def test_threads_option_sets_the_model_threads(clips: dict[str, Path], tmp_path:
         torch.set_num_threads(before)
 
 
-def test_ctrl_c_exits_130_and_leaves_no_output(tmp_path: Path) -> None:
+def _start_and_wait_for_output(clip: Path, out: Path) -> subprocess.Popen:
+    """Start a long ``rsfix correct`` and return once its temporary output exists (the run is
+    under way), however long start-up takes on a loaded machine."""
+    import time
+
+    p = subprocess.Popen([*RSFIX, "correct", str(clip), "-o", str(out), "--method", "flow", "-q"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV)
+    deadline = time.monotonic() + 120
+    while not any(x.name.startswith(f".{out.name}.") for x in out.parent.iterdir()):
+        assert p.poll() is None and time.monotonic() < deadline, "rsfix ended before writing"
+        time.sleep(0.05)
+    return p
+
+
+@pytest.fixture(scope="module")
+def long_clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """600 frames of 320x240: a run of tens of seconds, to interrupt."""
+    return make_clip(tmp_path_factory.mktemp("long") / "long.mkv", size="320x240", frames=600, source="mandelbrot")
+
+
+@pytest.mark.parametrize("sig,code,word", [("SIGINT", 130, b"interrupted"), ("SIGTERM", 143, b"terminated")])
+def test_ctrl_c_and_sigterm_leave_no_output(tmp_path: Path, long_clip: Path, sig: str, code: int, word: bytes) -> None:
+    import shutil
+    import signal
+
+    clip = tmp_path / "long.mkv"
+    shutil.copy(long_clip, clip)
+    out = tmp_path / "o.mp4"
+    p = _start_and_wait_for_output(clip, out)
+    p.send_signal(getattr(signal, sig))
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == code, err.decode()
+    assert b"Traceback" not in err and word in err
+    assert [x.name for x in tmp_path.iterdir()] == ["long.mkv"]  # no temporary files left
+
+
+def test_ctrl_c_at_start_up_gives_no_traceback(tmp_path: Path) -> None:
     import signal
     import time
 
-    clip = make_clip(tmp_path / "long.mkv", size="320x240", frames=600, source="mandelbrot")
-    out = tmp_path / "o.mp4"
-    p = subprocess.Popen([*RSFIX, "correct", str(clip), "-o", str(out), "--method", "flow", "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV)
-    time.sleep(4)  # well into the run (600 frames take tens of seconds)
-    p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=60)
-    assert p.returncode == 130, err.decode()
-    assert b"Traceback" not in err
-    assert not out.exists()
-    assert [x.name for x in tmp_path.iterdir()] == ["long.mkv"]  # no temporary files left
+    # 0.3 s lands in the imports of the command line (typer, rich, numpy). A signal within the
+    # interpreter's own start-up (the first ~50 ms, before any rsfix code) is Python's to report.
+    for delay in (0.3, 0.6):
+        p = subprocess.Popen([*RSFIX, "correct", "x.mp4", "-o", str(tmp_path / "o.mp4")], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, env=ENV)
+        time.sleep(delay)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+        assert b"Traceback" not in err, err.decode()
+        # 130: interrupted; 1: it had already answered "no such file"; -SIGINT: the signal came
+        # before the interpreter installed its handler (a loaded machine), and ended it silently.
+        assert p.returncode in (1, 130, -signal.SIGINT)
 
 
 def test_image_folder_to_video_uses_the_given_exact_fps(tmp_path: Path) -> None:
@@ -308,11 +376,14 @@ def test_image_folder_to_video_uses_the_given_exact_fps(tmp_path: Path) -> None:
     assert "--fps" in one_error_line(invoke("correct", str(src), "-o", str(tmp_path / "b.mp4"), "--method", "flow", "--fps", "fast"))
 
 
-def test_video_to_image_folder_names_frames_in_order(clips: dict[str, Path], tmp_path: Path) -> None:
+def test_video_to_image_sequence_names_frames_in_order(clips: dict[str, Path], tmp_path: Path) -> None:
     out = tmp_path / "frames"
-    r = invoke("correct", str(clips["silent"]), "-o", str(out), "--method", "flow", "-q")
+    r = invoke("correct", str(clips["silent"]), "-o", str(out / "%06d.png"), "--method", "flow", "-q")
     assert r.exit_code == 0, r.output
-    assert sorted(os.listdir(out)) == [f"{i:06d}.png" for i in range(8)]
+    assert visible(out) == [f"{i:06d}.png" for i in range(8)]
+    r = invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "jpg" / "f%d.jpg"), "--method", "flow", "-q")
+    assert r.exit_code == 0, r.output
+    assert visible(tmp_path / "jpg") == sorted(f"f{i}.jpg" for i in range(8))
 
 
 def test_wobble_method_and_its_focal_length(clips: dict[str, Path], tmp_path: Path) -> None:
@@ -324,3 +395,18 @@ def test_wobble_method_and_its_focal_length(clips: dict[str, Path], tmp_path: Pa
     r = invoke("correct", str(clips["silent"]), "-o", str(bad), "--method", "wobble", "--focal-px", "-3")
     assert r.exit_code == 1 and r.stderr.startswith("rsfix: error:") and "focal_px" in r.stderr
     assert r.stderr.count("\n") == 1 and "Traceback" not in r.output and not bad.exists()
+
+
+def test_main_turns_ctrl_c_during_imports_into_exit_130(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> None:
+    import types
+
+    import rsfix.__main__
+
+    class Interrupted(types.ModuleType):
+        def __getattr__(self, name: str) -> None:
+            raise KeyboardInterrupt
+
+    monkeypatch.setitem(sys.modules, "rsfix.cli.main", Interrupted("rsfix.cli.main"))
+    with pytest.raises(SystemExit) as exit_info:
+        rsfix.__main__.main()
+    assert exit_info.value.code == 130 and capsys.readouterr().err == "rsfix: interrupted\n"

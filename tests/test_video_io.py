@@ -327,7 +327,7 @@ def test_image_folder_natural_order_and_round_trip(tmp_path: Path) -> None:
     with reader, ImageFolderWriter(out) as writer:
         for name, frame in reader.items():
             writer.write(255 - frame, name)
-    assert sorted(p.name for p in out.iterdir()) == ["frame1.png", "frame10.png", "frame2.png"]
+    assert sorted(p.name for p in out.iterdir()) == [".rsfix-manifest.json", "frame1.png", "frame10.png", "frame2.png"]
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
     back = ImageFolderReader(out)
     assert [int(f[0, 0, 0]) for f in back] == [255 - 20, 255 - 40, 255 - 200]
@@ -345,8 +345,11 @@ def test_image_folder_errors(tmp_path: Path) -> None:
     with pytest.raises(VideoError, match="a2.png") as caught:
         ImageFolderReader(mixed)
     assert "8x7" in str(caught.value)
-    with pytest.raises(VideoError, match="not empty"):
-        ImageFolderWriter(mixed)
+    writer = ImageFolderWriter(mixed)  # an existing folder takes new names beside its files...
+    with pytest.raises(VideoError, match="exists"):
+        writer.write(np.ones((6, 8, 3), np.uint8), "a1.png")  # ...but replaces none without overwrite
+    writer.abort()
+    assert sorted(p.name for p in mixed.iterdir()) == ["a1.png", "a2.png"]
 
 
 def test_image_folder_writer_is_atomic(tmp_path: Path) -> None:

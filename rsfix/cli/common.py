@@ -2,6 +2,10 @@
 from __future__ import annotations
 
 import functools
+import os
+import signal
+import sys
+import threading
 from enum import Enum
 from typing import Any, Callable, NoReturn, TypeVar
 
@@ -10,6 +14,8 @@ import typer
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
+EXIT_PIPE_CLOSED = 141  # 128 + SIGPIPE: what a shell reports for a filter whose reader went away
+EXIT_TERMINATED = 143  # 128 + SIGTERM
 
 
 class Precision(str, Enum):
@@ -48,8 +54,27 @@ def fail(message: str, code: int = EXIT_FAILURE) -> NoReturn:
 F = TypeVar("F", bound=Callable[..., Any])
 
 
+class Terminated(BaseException):
+    """SIGTERM arrived: unwinds like Ctrl-C, so every writer aborts and removes its temporary files."""
+
+
+def _raise_terminated(signum: int, frame: Any) -> None:
+    raise Terminated()
+
+
+def quiet_closed_stdout() -> None:
+    """After a BrokenPipeError on stdout: point stdout at /dev/null so that the interpreter's
+    final flush does not fail again (the Python docs' SIGPIPE note)."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass  # stdout is no real file (a test runner's buffer): nothing will flush it
+
+
 def cli_errors(func: F) -> F:
-    """Decorate a command: UserError -> one stderr line + its exit code; Ctrl-C -> exit 130.
+    """Decorate a command: UserError -> one stderr line + its exit code; Ctrl-C -> exit 130;
+    SIGTERM -> exit 143; a closed stdout (``| head``) -> exit 141 without a word.
 
     Applied per command (not only in the console-script wrapper) so that typer's test
     runner and ``python -m rsfix`` behave exactly like the installed ``rsfix``.
@@ -57,11 +82,21 @@ def cli_errors(func: F) -> F:
 
     @functools.wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
+        main = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGTERM, _raise_terminated) if main else None
         try:
             return func(*args, **kwargs)
         except UserError as e:
             fail(str(e), e.code)
         except KeyboardInterrupt:
             fail("interrupted", EXIT_INTERRUPTED)
+        except Terminated:
+            fail("terminated", EXIT_TERMINATED)
+        except BrokenPipeError:
+            quiet_closed_stdout()
+            raise typer.Exit(EXIT_PIPE_CLOSED) from None
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
 
     return wrapper  # type: ignore[return-value]

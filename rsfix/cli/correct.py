@@ -15,10 +15,10 @@ from rsfix.cli.common import Precision, UserError, cli_errors
 from rsfix.pipeline.scan import Scan
 
 if TYPE_CHECKING:
+    from rsfix.cli.paths import Job
     from rsfix.pipeline.job import JobStats
     from rsfix.pipeline.types import Corrector
 
-VIDEO_SUFFIXES = {".mp4", ".mkv", ".mov", ".avi", ".webm", ".m4v", ".y4m", ".ts", ".mxf", ".nut"}
 STDIO = "-"
 
 
@@ -84,6 +84,7 @@ class Settings:
     allow_truncated: bool = False
     threads: int = 0
     focal_px: float | None = None
+    keep_going: bool = True
 
 
 # ---------------------------------------------------------------------------- correctors
@@ -136,6 +137,7 @@ def shipped_hybrid_weights() -> tuple[Path | None, bool]:
 def _build_hybrid(s: Settings, weights: Path | None) -> tuple["Corrector", dict[str, Any]]:
     if s.readout != 1.0 or s.target is not Target.first:
         raise UserError("the hybrid network is trained for --readout 1.0 and --target first only; use --method flow for other values")
+    _check_device(s.device)  # the hybrid runs on the CPU (its flow part is OpenCV)
     if weights is None:
         weights, _ = shipped_hybrid_weights()
         if weights is None:
@@ -177,6 +179,7 @@ def build_corrector(s: Settings) -> tuple["Corrector", dict[str, Any]]:
     if method is Method.hybrid:
         return _build_hybrid(s, weights)
     if method in (Method.flow, Method.wobble):
+        _check_device(s.device)  # unused by the flow methods (OpenCV on the CPU), but a typo is still an error
         from rsfix.flowmethod import FlowCorrector, FlowMethodConfig
 
         motion = "wobble" if method is Method.wobble else "constant"
@@ -203,6 +206,18 @@ def build_corrector(s: Settings) -> tuple["Corrector", dict[str, Any]]:
     return predictor, desc
 
 
+def _check_device(name: str) -> None:
+    """UserError for a device this machine lacks (or an unknown name)."""
+    if name.strip().lower() in ("auto", "cpu"):
+        return
+    from rsfix.inference import select_device
+
+    try:
+        select_device(name)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+
+
 def _batch_size(s: Settings, corrector: "Corrector") -> int:
     if s.batch_size != "auto":
         try:
@@ -218,26 +233,6 @@ def _batch_size(s: Settings, corrector: "Corrector") -> int:
 
 
 # ---------------------------------------------------------------------------- inputs and outputs
-
-
-def _is_folder_target(path: str) -> bool:
-    p = Path(path)
-    return path.endswith(os.sep) or p.is_dir() or (p.suffix.lower() not in VIDEO_SUFFIXES and p.suffix == "")
-
-
-def _check_output(src: str, dst: str, force: bool) -> None:
-    if dst == STDIO:
-        return
-    if src != STDIO and Path(src).resolve() == Path(dst).resolve():
-        raise UserError(f"{dst}: OUTPUT is the INPUT; rsfix never overwrites its input")
-    p = Path(dst)
-    if p.exists() and not force and not (p.is_dir() and not any(p.iterdir())):
-        raise UserError(f"{dst}: exists (use --force to overwrite)")
-    parent = p.resolve().parent
-    if not parent.is_dir():
-        raise UserError(f"{dst}: the folder {parent} does not exist")
-    if not os.access(parent, os.W_OK):
-        raise UserError(f"{dst}: cannot write in {parent} (permission denied)")
 
 
 def _open_source(src: str, s: Settings, audio: bool) -> Any:
@@ -267,14 +262,17 @@ def _open_source(src: str, s: Settings, audio: bool) -> Any:
 class _FolderSink:
     """Adapt ImageFolderWriter (which takes a name per frame) to the pipeline's sink.
 
-    ``names``: the input's file names (image folders), or None for ``000000.png``, ...
+    ``names``: the input's file names (image folders), or None to name frame i
+    ``frame_name(pattern, i)`` (e.g. ``000000.png``).
     """
 
-    def __init__(self, writer: Any, names: list[str] | None) -> None:
-        self.writer, self.names, self.i = writer, names, 0
+    def __init__(self, writer: Any, names: list[str] | None, pattern: str = "%06d.png") -> None:
+        self.writer, self.names, self.pattern, self.i = writer, names, pattern, 0
 
     def write(self, frame: Any) -> None:
-        self.writer.write(frame, self.names[self.i] if self.names is not None else f"{self.i:06d}.png")
+        from rsfix.cli.paths import frame_name
+
+        self.writer.write(frame, self.names[self.i] if self.names is not None else frame_name(self.pattern, self.i))
         self.i += 1
 
     def close(self) -> None:
@@ -288,12 +286,14 @@ def _frame_names(reader: Any) -> list[str] | None:
     return list(reader.names) if hasattr(reader, "names") else None
 
 
-def _open_sink(reader: Any, dst: str, s: Settings, folder: bool) -> Any:
+def _open_sink(reader: Any, job: "Job", s: Settings) -> Any:
     from rsfix.video import ImageFolderWriter, VideoError, VideoWriter
 
+    dst = job.dst
     try:
-        if folder:
-            return _FolderSink(ImageFolderWriter(dst, overwrite=s.force), _frame_names(reader))
+        if job.kind == "images":
+            names = None if job.pattern else _frame_names(reader)
+            return _FolderSink(ImageFolderWriter(dst, overwrite=s.force), names, job.pattern or "%06d.png")
         target: Any = sys.stdout.buffer if dst == STDIO else dst
         fmt = "matroska" if dst == STDIO else None
         return VideoWriter(
@@ -311,32 +311,19 @@ def _progress(s: Settings, total: int | None, label: str) -> Any:
     return tqdm(total=total, unit="frame", desc=label, disable=not enabled, file=sys.stderr, dynamic_ncols=True)
 
 
-def _flow_dir(dst: str, s: Settings) -> Path | None:
-    if s.flow_dir is not None:
-        return s.flow_dir
-    if not s.save_flow:
-        return None
-    if dst == STDIO:
-        raise UserError("--save-flow needs a DIR when OUTPUT is stdout")
-    return Path(dst.rstrip(os.sep) + ".flow")
-
-
-def correct_one(src: str, dst: str, s: Settings, corrector: "Corrector", batch_size: int, folder_out: bool) -> "JobStats":
+def correct_one(job: "Job", s: Settings, corrector: "Corrector", batch_size: int) -> "JobStats":
     """Correct one input into one output; raises UserError with a one-line message."""
     from rsfix.pipeline.job import FlowExporter, run_job
     from rsfix.pipeline.stream import SequenceTooShortError
     from rsfix.video import TruncatedVideoError, VideoError
 
-    _check_output(src, dst, s.force)
-    flow_dir = _flow_dir(dst, s)
-    if flow_dir is not None and flow_dir.exists() and not s.force:
-        raise UserError(f"{flow_dir}: exists (use --force to overwrite)")
-    reader = _open_source(src, s, audio=not folder_out)
+    src = job.src
+    reader = _open_source(src, s, audio=job.kind != "images")
     names = _frame_names(reader)
-    sink = None
+    sink = flows = None
     try:
-        sink = _open_sink(reader, dst, s, folder_out)
-        flows = FlowExporter(flow_dir, raw=s.raw_flow) if flow_dir is not None else None
+        sink = _open_sink(reader, job, s)
+        flows = FlowExporter(job.flow_dir, raw=s.raw_flow, overwrite=s.force) if job.flow_dir is not None else None
         bar = _progress(s, reader.info.frames, Path(src).name if src != STDIO else "stdin")
         stem = (lambda i: Path(names[i]).stem) if names else (lambda i: f"{i:06d}")
         frames = _truncation_guard(reader, s.allow_truncated)
@@ -354,6 +341,10 @@ def correct_one(src: str, dst: str, s: Settings, corrector: "Corrector", batch_s
     except VideoError as e:
         raise UserError(str(e)) from None
     finally:
+        # run_job aborts both on failure; these cover a signal that lands before it starts.
+        for part in (sink, flows):
+            if part is not None and sys.exc_info()[0] is not None:
+                part.abort()
         reader.close()
 
 
@@ -374,23 +365,31 @@ class _truncation_guard:
             self.notes.append(f"{e}; corrected the {e.frames_read} readable frames")
 
 
-def _summary(src: str, dst: str, stats: "JobStats", desc: dict[str, Any], batch_size: int) -> dict[str, Any]:
+def _summary(job: "Job", stats: "JobStats", desc: dict[str, Any], batch_size: int) -> dict[str, Any]:
     t = stats.times
     notes = ([desc["note"]] if desc.get("note") else []) + stats.notes
     return {
-        "input": src, "output": dst, "frames": stats.frames, "seconds": round(t.wall, 3), "fps": round(stats.fps, 3),
-        "batch_size": batch_size, **{k: v for k, v in desc.items() if k != "note"},
+        "input": job.src, "output": job.dst, "status": "ok", "frames": stats.frames, "seconds": round(t.wall, 3),
+        "fps": round(stats.fps, 3), "batch_size": batch_size, **{k: v for k, v in desc.items() if k != "note"},
         "busy_seconds": {"decode": round(t.decode, 3), "compute": round(t.compute, 3), "encode": round(t.encode, 3)},
         "flow_scale_px": stats.flow_scale, "notes": notes,
     }
 
 
-def _report(summaries: list[dict[str, Any]], s: Settings, stdout_has_video: bool) -> None:
+def _report(summaries: list[dict[str, Any]], s: Settings, stdout_has_video: bool, single: bool) -> None:
+    """Print the JSON summary (every input with its status) or one line per finished input.
+
+    Failures were already printed, one ``rsfix: error:`` line each, as they happened.
+    """
     if s.as_json:
-        text = json.dumps(summaries[0] if len(summaries) == 1 else summaries, indent=2)
+        text = json.dumps(summaries[0] if single and len(summaries) == 1 else summaries, indent=2)
         typer.echo(text, err=stdout_has_video)
     elif not s.quiet:
         for m in summaries:
+            if m["status"] == "skipped":
+                typer.echo(f"{m['input']}: skipped ({m['reason']})", err=True)
+            if m["status"] != "ok":
+                continue
             typer.echo(
                 f"{m['input']} -> {m['output']}: {m['frames']} frames in {m['seconds']:.1f} s "
                 f"({m['fps']:.2f} frames/s, {m['method']})", err=True,
@@ -413,50 +412,75 @@ def parse_shard(text: str | None) -> tuple[int, int] | None:
     return i, n
 
 
-def _output_for(src: str, outdir: Path) -> str:
-    p = Path(src)
-    if p.is_dir():
-        return str(outdir / p.name)
-    suffix = p.suffix if p.suffix.lower() in VIDEO_SUFFIXES - {".y4m"} else ".mp4"
-    return str(outdir / (p.stem + suffix))
+def _check_terminals(jobs: list["Job"]) -> None:
+    """Refuse to read video from a terminal or to write binary video onto one."""
+    if any(j.src == STDIO for j in jobs) and sys.stdin.isatty():
+        raise UserError("INPUT is '-' but standard input is a terminal; pipe a video in (cat in.mp4 | rsfix correct - ...)")
+    if any(j.kind == "stdout" for j in jobs) and sys.stdout.isatty():
+        raise UserError("OUTPUT is '-' but standard output is a terminal; pipe it on (... -o - | ffplay -) or give a file")
 
 
-def run_many(inputs: list[str], output: str, s: Settings, shard: tuple[int, int] | None) -> None:
-    """Correct every input; one input may go anywhere, several go into the folder OUTPUT."""
-    if not inputs:
-        raise UserError("no INPUT given")
-    if STDIO in inputs and len(inputs) > 1:
-        raise UserError("'-' (stdin) can only be the single INPUT")
-    if len(inputs) > 1 or shard is not None:
-        if output == STDIO or (Path(output).exists() and not Path(output).is_dir()):
-            raise UserError(f"{output}: with several inputs (or --shard), OUTPUT must be a folder")
-        for src in inputs:
-            if not Path(src).exists():
-                raise UserError(f"{src}: no such file or folder")
-        ordered = sorted(inputs)
-        mine = ordered if shard is None else ordered[shard[0] :: shard[1]]
-        Path(output).mkdir(parents=True, exist_ok=True)
-        jobs = [(src, _output_for(src, Path(output)), Path(src).is_dir()) for src in mine]
-    else:
-        src = inputs[0]
-        if src != STDIO and not Path(src).exists():
-            raise UserError(f"{src}: no such file or folder")
-        jobs = [(src, output, output != STDIO and _is_folder_target(output))]
-    corrector, desc = build_corrector(s)
-    batch = _batch_size(s, corrector)
-    summaries = []
-    for src, dst, folder in jobs:
-        stats = correct_one(src, dst, s, corrector, batch, folder)
-        summaries.append(_summary(src, dst, stats, desc, batch))
-    if summaries:
-        _report(summaries, s, stdout_has_video=output == STDIO)
-    elif not s.quiet:
-        typer.echo(f"shard {shard[0]}/{shard[1]}: no inputs to process", err=True)  # type: ignore[index]
+def run_jobs(jobs: list["Job"], s: Settings, single: bool) -> None:
+    """Build the method once, then correct every job; a failed input is reported and the rest go on
+    (unless ``s.keep_going`` is off). Raises ``typer.Exit(1)`` at the end if any input failed."""
+    from rsfix.cli.common import EXIT_FAILURE
+
+    _check_terminals(jobs)
+    summaries: list[dict[str, Any]] = []
+    failed = 0
+
+    def failure(job: "Job", message: str) -> None:
+        nonlocal failed
+        failed += 1
+        typer.echo(f"rsfix: error: {message}", err=True)
+        summaries.append({"input": job.src, "output": job.dst, "status": "failed", "error": message})
+        if not s.keep_going and not single:
+            raise _Stop()
+
+    todo = [j for j in jobs if j.error is None and j.skip is None]
+    try:
+        corrector = desc = batch = None
+        for job in jobs:
+            if job.skip is not None:
+                summaries.append({"input": job.src, "output": job.dst, "status": "skipped", "reason": job.skip})
+                continue
+            if job.error is not None:
+                failure(job, job.error)
+                continue
+            if corrector is None:
+                corrector, desc = build_corrector(s)
+                batch = _batch_size(s, corrector)
+            try:
+                stats = correct_one(job, s, corrector, batch)  # type: ignore[arg-type]
+            except UserError as e:
+                if single:
+                    raise
+                failure(job, str(e))
+                continue
+            summaries.append(_summary(job, stats, desc, batch))  # type: ignore[arg-type]
+    except _Stop:
+        pass
+    if not jobs and not s.quiet:
+        typer.echo("no inputs to process in this shard", err=True)
+    _report(summaries, s, stdout_has_video=any(j.kind == "stdout" for j in jobs), single=single)
+    if failed:
+        if len(jobs) > 1 and not s.quiet:
+            typer.echo(f"rsfix: {failed} of {len(jobs)} inputs failed ({len(todo)} attempted)", err=True)
+        raise typer.Exit(EXIT_FAILURE)
+
+
+class _Stop(Exception):
+    """--fail-fast: stop the batch after the first failure."""
+
+
+NameOpt = Annotated[str, typer.Option("--name", help="With -o DIR/: each output's file name; fields {stem}, {ext} (the input's container), {name}. E.g. '{stem}_rsfix{ext}' to write next to the inputs.", rich_help_panel=P_OUTPUT)]
+SkipOpt = Annotated[bool, typer.Option("--skip-existing", help="Leave inputs whose output already exists (resume an interrupted batch or shard), like ffmpeg -n.", rich_help_panel=P_OUTPUT)]
+KeepGoingOpt = Annotated[bool, typer.Option("--keep-going/--fail-fast", help="After a failed input, go on with the others (exit 1 at the end if any failed) or stop at once.", rich_help_panel=P_OUTPUT)]
 
 
 def correct(
     inputs: Annotated[list[str], typer.Argument(help="Video file(s), image folder(s), or - for stdin.", show_default=False)],
-    output: Annotated[str, typer.Option("--output", "-o", help="Video file (container from the extension), folder (image sequence; or one output per input), or - for stdout (Matroska).", show_default=False)],
+    output: Annotated[str, typer.Option("--output", "-o", help="FILE.mp4 (container from the suffix), DIR/ (one output per input, see --name), DIR/%06d.png (an image sequence), or - for stdout (Matroska).", show_default=False)],
     method: MethodOpt = Method.auto,
     weights: WeightsOpt = None,
     scan: ScanOpt = Scan.top_to_bottom,
@@ -475,7 +499,10 @@ def correct(
     save_flow: SaveFlowOpt = False,
     flow_dir: FlowDirOpt = None,
     raw_flow: RawFlowOpt = False,
+    name: NameOpt = "{stem}{ext}",
     shard: Annotated[Optional[str], typer.Option("--shard", help="Process only shard i of n (0-based, e.g. 2/8) of the sorted inputs, for job arrays.", rich_help_panel=P_OUTPUT)] = None,
+    skip_existing: SkipOpt = False,
+    keep_going: KeepGoingOpt = True,
     allow_truncated: Annotated[bool, typer.Option("--allow-truncated", help="Correct the readable part of a truncated video instead of failing.", rich_help_panel=P_OUTPUT)] = False,
     as_json: JsonOpt = False,
     quiet: QuietOpt = False,
@@ -484,16 +511,21 @@ def correct(
 ) -> None:
     """Correct rolling shutter in videos or image sequences.
 
-    Output frame i is the global-shutter image at the first scanline of input frame i, made from frames (i-1, i); frame 0 comes from the time-reversed pair (1, 0). Audio, exact frame rate and rotation metadata are kept.
+    Output frame i is the global-shutter image at the first scanline of input frame i, made from frames (i-1, i). Audio, exact frame rate and rotation metadata are kept. rsfix never writes over an input, and --force replaces only the files this run writes.
     """
+    from rsfix.cli.paths import plan
+
     s = Settings(method, weights, scan, readout, target, device, precision, batch_size, save_flow, flow_dir, raw_flow,
-                 as_json, quiet, progress, force, codec, crf, preset, pix_fmt, fps, allow_truncated, threads, focal_px)
-    run_many(inputs, output, s, parse_shard(shard))
+                 as_json, quiet, progress, force, codec, crf, preset, pix_fmt, fps, allow_truncated, threads, focal_px,
+                 keep_going=keep_going)
+    jobs = plan(inputs, output, name=name, shard=parse_shard(shard), flow_dir=flow_dir, save_flow=save_flow,
+                force=force, skip_existing=skip_existing)
+    run_jobs(jobs, s, single=len(inputs) == 1 and shard is None)
 
 
 def frames(
     folder: Annotated[str, typer.Argument(help="Folder of images (natural sort order).", show_default=False)],
-    output: Annotated[str, typer.Option("--output", "-o", help="Output folder: same file names and formats.", show_default=False)],
+    output: Annotated[str, typer.Option("--output", "-o", help="Output folder: same file names and formats (other files there are left alone).", show_default=False)],
     method: MethodOpt = Method.auto,
     weights: WeightsOpt = None,
     scan: ScanOpt = Scan.top_to_bottom,
@@ -507,20 +539,22 @@ def frames(
     save_flow: SaveFlowOpt = False,
     flow_dir: FlowDirOpt = None,
     raw_flow: RawFlowOpt = False,
+    skip_existing: SkipOpt = False,
     as_json: JsonOpt = False,
     quiet: QuietOpt = False,
     progress: ProgressOpt = False,
     force: ForceOpt = False,
 ) -> None:
     """Correct an image sequence: image folder in, image folder out (same names, same format)."""
+    from rsfix.cli.paths import plan
+
     if folder == STDIO or not Path(folder).is_dir():
         raise UserError(f"{folder}: not a folder (rsfix frames takes a folder of images; use rsfix correct for videos)")
     s = Settings(method, weights, scan, readout, target, device, precision, batch_size, save_flow, flow_dir, raw_flow,
                  as_json, quiet, progress, force, threads=threads, focal_px=focal_px)
-    corrector, desc = build_corrector(s)
-    batch = _batch_size(s, corrector)
-    stats = correct_one(folder, output, s, corrector, batch, folder_out=True)
-    _report([_summary(folder, output, stats, desc, batch)], s, stdout_has_video=False)
+    jobs = plan([folder], output, command="frames", flow_dir=flow_dir, save_flow=save_flow, force=force,
+                skip_existing=skip_existing)
+    run_jobs(jobs, s, single=True)
 
 
 def register(app: typer.Typer) -> None:

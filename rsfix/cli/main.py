@@ -6,14 +6,13 @@ Nothing heavy (torch, cv2, av) is imported at module level so ``rsfix --version`
 from __future__ import annotations
 
 import importlib
-import os
 import sys
 from typing import Annotated, Optional
 
 import typer
 
 from rsfix._version import __version__
-from rsfix.cli.common import EXIT_FAILURE, EXIT_INTERRUPTED, UserError
+from rsfix.cli.common import EXIT_INTERRUPTED, EXIT_PIPE_CLOSED, UserError, quiet_closed_stdout
 
 # Modules under rsfix.cli that define ``register(app: typer.Typer) -> None``.
 COMMAND_MODULES = ("weights", "correct", "train", "synth", "evaluate")
@@ -60,9 +59,8 @@ def run() -> None:
         sys.exit(EXIT_INTERRUPTED)
     except BrokenPipeError:
         # The reader went away (e.g. `| head`): end quietly, as the Python docs advise.
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        sys.exit(EXIT_FAILURE)
+        quiet_closed_stdout()
+        sys.exit(EXIT_PIPE_CLOSED)
 
 
 if __name__ == "__main__":

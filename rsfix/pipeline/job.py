@@ -7,7 +7,6 @@ measures its own busy time, so the summary can show where the time went.
 from __future__ import annotations
 
 import json
-import shutil
 import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
@@ -20,6 +19,7 @@ from rsfix.pipeline.flowviz import flow_scale, flow_to_rgb
 from rsfix.pipeline.scan import Scan
 from rsfix.pipeline.stream import correct_frames
 from rsfix.pipeline.types import Correction, Corrector
+from rsfix.video.folder import StagedFolder
 from rsfix.video.threads import BackgroundWriter, prefetch
 
 
@@ -95,15 +95,14 @@ class FlowExporter:
 
     Files: ``<name>_prev.png`` / ``<name>_cur.png`` (RGB, Middlebury wheel, one scale for the
     whole run), ``<name>_prev.npy`` / ``<name>_cur.npy`` (HxWx2 float32, x then y, pixels) with
-    ``raw=True``, and ``flow.json`` stating the scale and conventions. Written into a temporary
-    folder next to ``directory`` and moved in place by :meth:`close`.
+    ``raw=True``, and ``flow.json`` stating the scale and conventions. They are staged and
+    moved into ``directory`` by :meth:`close` (:class:`rsfix.video.folder.StagedFolder`: other
+    files there are never touched; ``overwrite`` replaces this run's names only).
     """
 
-    def __init__(self, directory: Path, raw: bool = False, scale: float | None = None) -> None:
+    def __init__(self, directory: Path, raw: bool = False, scale: float | None = None, overwrite: bool = False) -> None:
         self.directory, self.raw, self.scale = directory, raw, scale
-        self._tmp = directory.with_name(f".{directory.name}.rsfix-part")
-        shutil.rmtree(self._tmp, ignore_errors=True)
-        self._tmp.mkdir(parents=True)
+        self._folder = StagedFolder(directory, overwrite=overwrite)
         self.count = 0
 
     def write(self, name: str, c: Correction) -> None:
@@ -114,9 +113,9 @@ class FlowExporter:
         if self.scale is None:
             self.scale = flow_scale([c.flow_prev, c.flow_cur])
         for tag, flow in (("prev", c.flow_prev), ("cur", c.flow_cur)):
-            cv2.imwrite(str(self._tmp / f"{name}_{tag}.png"), flow_to_rgb(flow, self.scale)[..., ::-1])
+            cv2.imwrite(str(self._folder.path(f"{name}_{tag}.png")), flow_to_rgb(flow, self.scale)[..., ::-1])
             if self.raw:
-                np.save(self._tmp / f"{name}_{tag}.npy", flow.astype(np.float32))
+                np.save(self._folder.path(f"{name}_{tag}.npy"), flow.astype(np.float32))
         self.count += 1
 
     def close(self, method: str) -> None:
@@ -128,13 +127,11 @@ class FlowExporter:
             "method": method,
             "frames": self.count,
         }
-        (self._tmp / "flow.json").write_text(json.dumps(legend, indent=2))
-        if self.directory.exists():
-            shutil.rmtree(self.directory)
-        self._tmp.rename(self.directory)
+        self._folder.path("flow.json").write_text(json.dumps(legend, indent=2))
+        self._folder.commit()
 
     def abort(self) -> None:
-        shutil.rmtree(self._tmp, ignore_errors=True)
+        self._folder.abort()
 
 
 def run_job(

@@ -8,16 +8,15 @@ decoding), so a mixed folder fails before any work.
 """
 from __future__ import annotations
 
-import os
 import re
-import shutil
 from fractions import Fraction
 from pathlib import Path
 from typing import Generator, Iterator
 
 import numpy as np
 
-from rsfix.video.reader import DEFAULT_FPS, VideoError, VideoInfo, reserve_temp_path
+from rsfix.video.folder import StagedFolder
+from rsfix.video.reader import DEFAULT_FPS, VideoError, VideoInfo
 from rsfix.video.threads import CloseOrAbort, prefetch
 
 IMAGE_EXTENSIONS = frozenset({".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp"})
@@ -160,14 +159,16 @@ class ImageFolderReader:
 
 
 class ImageFolderWriter(CloseOrAbort):
-    """Write frames as image files named like the input's into ``outdir``, atomically.
+    """Write frames as image files into ``outdir``, all at once when the run succeeds.
 
-    Atomic per run: files go into a hidden temporary folder next to ``outdir``
-    (``.<outdir name>.<random>.tmp``) and :meth:`close` renames that folder to ``outdir``.
-    :meth:`abort` (or an exception in the ``with`` block) deletes it, so a failed run leaves
-    no partial folder. ``outdir`` must not exist, or be empty, or ``overwrite=True``
-    replaces it as a whole at close (the old folder is deleted only after the new one
-    is complete). The format follows each name's extension (JPEG quality 95, PNG level 3).
+    Files are staged and moved into place by :meth:`close` (see
+    :class:`rsfix.video.folder.StagedFolder`): a new ``outdir`` appears whole; into an
+    existing one only the written names are added, and other files are never touched.
+    Without ``overwrite`` a name that already exists there is an error; with it, those
+    names are replaced (each atomically) and stale frames of an earlier rsfix run into the
+    same folder are removed (only files its manifest lists, unchanged). :meth:`abort` (or
+    an exception in the ``with`` block) leaves ``outdir`` as it was. The format follows each
+    name's extension (JPEG quality 95, PNG level 3).
 
     ``write(frame, name)``: ``frame`` np.ndarray [H, W, 3] uint8 RGB, ``name`` a bare file
     name (no folder part) with an image extension.
@@ -176,60 +177,34 @@ class ImageFolderWriter(CloseOrAbort):
     def __init__(self, outdir: str | Path, *, overwrite: bool = False) -> None:
         self.outdir = Path(outdir)
         self.frames_written = 0
-        self._names: set[str] = set()
-        if self.outdir.exists():
-            if not self.outdir.is_dir():
-                raise VideoError(f"{self.outdir}: exists and is not a folder")
-            if any(self.outdir.iterdir()) and not overwrite:
-                raise VideoError(f"{self.outdir}: folder exists and is not empty (allow overwriting to replace it)")
-        parent = self.outdir.parent
-        if not parent.is_dir():
-            raise VideoError(f"{self.outdir}: the folder {parent} does not exist")
-        self._temp: Path | None = reserve_temp_path(self.outdir, suffix=".tmp", folder=True)
+        self._folder: StagedFolder | None = StagedFolder(self.outdir, overwrite=overwrite)
 
     def write(self, frame: np.ndarray, name: str) -> None:
         """Encode ``frame`` (np.ndarray [H, W, 3] uint8 RGB) as ``name`` in the output folder."""
-        if self._temp is None:
+        if self._folder is None:
             raise VideoError(f"{self.outdir}: write() after close")
-        if Path(name).name != name or Path(name).suffix.lower() not in IMAGE_EXTENSIONS:
+        if Path(name).suffix.lower() not in IMAGE_EXTENSIONS:
             raise VideoError(f"{name!r}: not a bare image file name")
-        if name in self._names:
-            raise VideoError(f"{name}: written twice to {self.outdir}")
         if frame.ndim != 3 or frame.shape[2] != 3 or frame.dtype != np.uint8:
             raise VideoError(f"{name}: frame is {frame.shape} {frame.dtype}, expected [H, W, 3] uint8 RGB")
-        write_image(self._temp / name, frame)
-        self._names.add(name)
+        write_image(self._folder.path(name), frame)
         self.frames_written += 1
 
     def close(self) -> None:
-        """Move the finished folder to ``outdir`` (VideoError if nothing was written)."""
-        if self._temp is None:
+        """Move the written frames into ``outdir`` (VideoError if nothing was written)."""
+        if self._folder is None:
             return
         try:
             if self.frames_written == 0:
                 raise VideoError(f"{self.outdir}: no frames to write; nothing was written")
-            old: Path | None = None
-            if self.outdir.exists():
-                # os.replace cannot put a folder over a non-empty one: move the old aside
-                # first, and delete it only once the new one is in place.
-                old = reserve_temp_path(self.outdir, suffix=".old", folder=True)
-                os.replace(self.outdir, old / self.outdir.name)
-            try:
-                os.replace(self._temp, self.outdir)
-            except OSError:
-                if old is not None:
-                    os.replace(old / self.outdir.name, self.outdir)  # put the old one back
-                    old.rmdir()
-                raise
-            self._temp = None
-            if old is not None:
-                shutil.rmtree(old)
+            self._folder.commit()
+            self._folder = None
         except BaseException:
             self.abort()
             raise
 
     def abort(self) -> None:
-        """Delete the temporary folder (idempotent)."""
-        if self._temp is not None:
-            shutil.rmtree(self._temp, ignore_errors=True)
-            self._temp = None
+        """Drop the staged frames; ``outdir`` stays as it was (idempotent)."""
+        if self._folder is not None:
+            self._folder.abort()
+            self._folder = None

@@ -260,8 +260,8 @@ class VideoWriter(CloseOrAbort):
             self._container.mux(packets)
         except av.FFmpegError as exc:
             raise VideoError(f"{self.name}: writing failed ({exc})") from exc
-        except BrokenPipeError as exc:
-            raise VideoError(f"{self.name}: the output pipe was closed") from exc
+        # A BrokenPipeError (the reader of a stream target went away) propagates as it is:
+        # the command line ends quietly on it, like other Unix filters.
 
     def _write_audio(self, until: Fraction | None) -> None:
         """Mux the queued input audio that starts before ``until`` seconds (all if None)."""
