@@ -23,7 +23,7 @@ import numpy as np
 from skimage.metrics import peak_signal_noise_ratio
 
 from rsfix.data.synth import SynthConfig, render_pair
-from rsfix.flowmethod.correct import PRESETS, FlowMethodConfig, Timings, correct_pair_flow_float, make_dis
+from rsfix.methods.flow.method import PRESETS, FlowMethodConfig, Timings, make_dis, run_flow_method
 
 
 @dataclass(frozen=True)
@@ -77,7 +77,7 @@ def run_case(case: Case, data: list[dict], preset: str, stride: int | None, moti
         prev, cur = to_uint8(pair["rs"][0]), to_uint8(pair["rs"][1])
         t = Timings()
         start = time.perf_counter()
-        img, _, _ = correct_pair_flow_float(prev, cur, cfg, dis, t, want_flow=False)
+        img = run_flow_method(prev, cur, cfg, dis, want_flow=False, timings=t).image.astype(np.float32) / np.float32(255.0)
         rows["total_ms"].append((time.perf_counter() - start) * 1e3)
         cur_f = cur.astype(np.float32) / 255.0
         rows["psnr"].append(psnr(gt, img))
@@ -102,7 +102,7 @@ def save_figure(path: Path, case: Case, pair: dict, preset: str, stride: int | N
     cfg = FlowMethodConfig(readout=case.gamma, target=case.target, preset=preset, patch_stride=stride)
     gt = pair["gs_f"] if case.target == "first" else pair["gs_m"]
     cur = to_uint8(pair["rs"][1])
-    img, _, _ = correct_pair_flow_float(to_uint8(pair["rs"][0]), cur, cfg, want_flow=False)
+    img = run_flow_method(to_uint8(pair["rs"][0]), cur, cfg, want_flow=False).image.astype(np.float32) / np.float32(255.0)
     err = np.repeat(np.clip(4.0 * np.abs(img - gt).mean(-1, keepdims=True), 0, 1), 3, -1)
     grid = np.concatenate([np.concatenate([cur / 255.0, gt], 1), np.concatenate([img, err], 1)], 0)
     h, w = gt.shape[:2]

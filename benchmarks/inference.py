@@ -58,7 +58,8 @@ def _worker(config: str, width: int, height: int, batch: int, compile_: bool, th
     sys.path.insert(0, str(FIXTURES))
     from make_weights import official_layout_weights
 
-    from rsfix.inference import InferenceConfig, SUNetRunner, select_device, select_precision
+    from rsfix.methods.device import select_device
+    from rsfix.methods.sunet.runner import InferenceConfig, SUNetRunner, select_precision
     from rsfix.model import SUNet
     from rsfix.model.checkpoint import map_official_state_dict
 

@@ -37,7 +37,7 @@ def _measure(width: int, height: int, passes: int) -> dict[str, float]:
     sys.path.insert(0, str(ROOT / "tests" / "fixtures"))
     from make_weights import official_layout_weights
 
-    from rsfix.inference import InferenceConfig, SUNetRunner, select_precision
+    from rsfix.methods.sunet.runner import InferenceConfig, SUNetRunner, select_precision
     from rsfix.model import SUNet
     from rsfix.model.checkpoint import map_official_state_dict
 

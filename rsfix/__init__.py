@@ -3,6 +3,9 @@
 Python API (frames are HxWx3 uint8 RGB numpy arrays, top-to-bottom scan)::
 
     import rsfix
+    corrector = rsfix.build_corrector("auto")          # or "flow", "wobble", "sunet", "hybrid"
+    fixed = list(rsfix.correct_frames(frames, corrector))
+
     model, info = rsfix.load_model("weights/rsfix-sunet-synth.safetensors")  # or an official pre_net_G.pth
     predictor = rsfix.SUNetPredictor(model, device="auto")
     out = predictor.correct(frame0, frame1)   # out.image: HxWx3 uint8, the GS frame at frame1's first scanline
@@ -16,15 +19,19 @@ from typing import Any
 
 from rsfix._version import __version__
 
-__all__ = ["__version__", "load_model", "SUNetPredictor", "FlowCorrector", "FlowMethodConfig", "correct_frames", "Correction", "Scan"]
+__all__ = ["__version__", "build_corrector", "method_names", "load_model", "SUNetPredictor", "FlowCorrector",
+           "FlowMethodConfig", "correct_frames", "Correction", "Corrector", "Scan"]
 
 _LAZY = {
-    "load_model": "rsfix.predictor",
-    "SUNetPredictor": "rsfix.predictor",
-    "FlowCorrector": "rsfix.flowmethod",
-    "FlowMethodConfig": "rsfix.flowmethod",
+    "build_corrector": "rsfix.methods.registry",
+    "method_names": "rsfix.methods.registry",
+    "load_model": "rsfix.methods.sunet.predictor",
+    "SUNetPredictor": "rsfix.methods.sunet.predictor",
+    "FlowCorrector": "rsfix.methods.flow",
+    "FlowMethodConfig": "rsfix.methods.flow",
     "correct_frames": "rsfix.pipeline.stream",
-    "Correction": "rsfix.pipeline.types",
+    "Correction": "rsfix.methods.base",
+    "Corrector": "rsfix.methods.base",
     "Scan": "rsfix.pipeline.scan",
 }
 

@@ -71,7 +71,7 @@ def _folder_hash(folder: Path) -> str:
 def _hybrid_weights(path: Path) -> None:
     import torch
 
-    from rsfix.hybrid.model import HybridNet
+    from rsfix.methods.hybrid.model import HybridNet
     from rsfix.model.checkpoint import save_safetensors
 
     torch.manual_seed(1234)
@@ -104,13 +104,10 @@ def main() -> None:
         demo = tmp / "demo.mp4"
         _run(["correct", "samples/rs_sample.mp4", "-o", str(demo), "-q"])
         out["demo"] = _video_hash(demo)
-        short = tmp / "short.mp4"
         import av
 
         with av.open(str(ROOT / "samples/rs_sample.mp4")) as c:
             frames = [f.to_ndarray(format="rgb24") for _, f in zip(range(12), c.decode(video=0))]
-        from rsfix.video import ImageFolderReader  # noqa: F401  (import check only)
-
         clip_dir = tmp / "clip"
         clip_dir.mkdir()
         import cv2

@@ -3,8 +3,9 @@
 The flow method assumes each pixel moves at constant velocity between its two capture times.
 Under handheld vibration that assumption, not the optical flow, is what fails. This script
 replaces the flow method's undistortion flows D_k by corrections computed from the
-simulator's exact flows G_k (``render_pair``'s ``flow``/``flow_valid``), through the
-``extra`` hook of :func:`rsfix.flowmethod.correct.flow_method_parts`, and reports PSNR:
+simulator's exact flows G_k (``render_pair``'s ``flow``/``flow_valid``), added to the
+constant-velocity displacements before the warp (:func:`flow_with_extra`, the method's own
+steps with a correction given from outside), and reports PSNR:
 
 - ``exact``: G_k itself where valid (D_k elsewhere): the best any per-pixel model could do
   with the method's warping and fusion;
@@ -26,7 +27,24 @@ import numpy as np
 from skimage.metrics import peak_signal_noise_ratio
 
 from rsfix.data.synth import SynthConfig, render_pair
-from rsfix.flowmethod.correct import FlowMethodConfig, flow_method_parts, make_dis
+from rsfix.methods.flow.method import (
+    FlowMethodConfig,
+    estimate_flows,
+    fuse_frames,
+    make_dis,
+    run_flow_method,
+    warp_frames,
+)
+from rsfix.methods.flow.timing import target_time
+
+
+def flow_with_extra(prev: np.ndarray, cur: np.ndarray, cfg: FlowMethodConfig, dis: object, extra: list[np.ndarray]) -> np.ndarray:
+    """The flow method's HxWx3 float32 [0, 1] image of one uint8 pair with ``extra`` (per frame an
+    HxWx2 float32 displacement in pixels) added to its undistortion flows (readout > 0)."""
+    tau = target_time(cfg.target, cfg.readout, cfg.target_frame)
+    f01, f10, _ = estimate_flows(prev, cur, dis)  # type: ignore[arg-type]
+    warped, weight, holes, _ = warp_frames(prev, cur, f01, f10, cfg.readout, tau, cfg.consistency_px, extra)
+    return fuse_frames(warped, weight, holes)[0].astype(np.float32) / np.float32(255.0)
 
 
 def row_fits(residual: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -66,7 +84,7 @@ def main() -> None:
         for i in range(a.pairs):
             d = render_pair(2**31 + i, scfg)
             prev, cur = to_u8(d["rs"][0]), to_u8(d["rs"][1])
-            base = flow_method_parts(prev, cur, cfg, dis)
+            base = run_flow_method(prev, cur, cfg, dis, keep_parts=True).parts
             extras: dict[str, list[np.ndarray]] = {"shift": [], "affine": [], "exact": []}
             for k, D in enumerate((base.flow_prev, base.flow_cur)):
                 valid = d["flow_valid"][k]
@@ -77,7 +95,7 @@ def main() -> None:
                 extras["shift"].append(shift)
             scores["flow"].append(peak_signal_noise_ratio(d["gs_f"], base.image, data_range=1))
             for name, extra in extras.items():
-                image = flow_method_parts(prev, cur, cfg, dis, extra=extra).image
+                image = flow_with_extra(prev, cur, cfg, dis, extra)
                 scores[name].append(peak_signal_noise_ratio(d["gs_f"], image, data_range=1))
         m = {k: float(np.mean(v)) for k, v in scores.items()}
         print(f"| {motion} | {a.pairs} | {m['flow']:.2f} | {m['shift']:.2f} | {m['affine']:.2f} | {m['exact']:.2f} |", flush=True)

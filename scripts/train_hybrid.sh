@@ -8,9 +8,9 @@ cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
 export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1} PYTHONPATH=${PYTHONPATH:-.}
 COMMON=(--samples 400 --width 320 --height 240 --motion mixed --batch 6 --crop-w 160 --crop-h 128 --bf16 true --threads 1)
-"$PY" -m rsfix.hybrid.train --run-dir runs/hybrid "${COMMON[@]}" --steps 2500 --minutes 21 --lr 5e-4 --loss mse
+"$PY" scripts/train_hybrid.py --run-dir runs/hybrid "${COMMON[@]}" --steps 2500 --minutes 21 --lr 5e-4 --loss mse
 mkdir -p runs/hybrid-ft
 ln -sf ../hybrid/cache-400-320x240-mixed-s0.pt runs/hybrid-ft/
-"$PY" -m rsfix.hybrid.train --run-dir runs/hybrid-ft "${COMMON[@]}" --steps 1200 --minutes 9 --lr 2e-4 --loss psnr \
+"$PY" scripts/train_hybrid.py --run-dir runs/hybrid-ft "${COMMON[@]}" --steps 1200 --minutes 9 --lr 2e-4 --loss psnr \
   --init runs/hybrid/last.pt
-"$PY" -m rsfix.hybrid.train export --run-dir runs/hybrid-ft --val-pairs 20
+"$PY" scripts/train_hybrid.py export --run-dir runs/hybrid-ft --val-pairs 20

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 import torch
+from make_weights import official_layout_weights
 from typer.testing import CliRunner
 
-from make_weights import official_layout_weights
 from rsfix.cli.main import app
 from rsfix.model import SUNet
 from rsfix.model.checkpoint import CheckpointError, load_sunet, read_weights, save_safetensors

@@ -12,9 +12,9 @@ import av
 import numpy as np
 import pytest
 import torch
+from media import make_clip, truncate
 from typer.testing import CliRunner
 
-from media import make_clip, truncate
 from rsfix.cli.main import app
 from rsfix.video import probe
 

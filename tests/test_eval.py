@@ -10,7 +10,7 @@ import torch
 import torch.nn.functional as F
 from typer.testing import CliRunner
 
-from rsfix.evaluation.evaluate import IdentityMethod, SunetMethod, evaluate, summarize
+from rsfix.evaluation.evaluate import IdentityMethod, build_method, evaluate, summarize
 from rsfix.evaluation.metrics import C1, C2, paper_window, psnr, ssim, ssim_paper, ssim_paper_map
 
 
@@ -88,7 +88,7 @@ def test_evaluate_scores_identity_and_sunet_at_any_size(tmp_path: Path) -> None:
 
     torch.manual_seed(0)
     save_safetensors(SUNet().state_dict(), tmp_path / "w.safetensors", dtype=torch.float16)
-    sunet = SunetMethod(tmp_path / "w.safetensors")
+    sunet = build_method("sunet", weights=tmp_path / "w.safetensors", device="cpu")
     assert sunet.predict(Pairs()[0]["rs"]).shape == (50, 70, 3)
     scores = evaluate(Pairs(), [IdentityMethod(), sunet])
     assert [(s.pair, s.method) for s in scores] == [("pair0000", "identity"), ("pair0000", "sunet"),

@@ -11,8 +11,8 @@ import pytest
 from skimage.metrics import peak_signal_noise_ratio
 
 from rsfix.data.synth import SynthConfig, render_pair
-from rsfix.flowmethod import FlowCorrector, FlowMethodConfig, correct_pair_flow, correct_pair_flow_float
-from rsfix.pipeline.types import Correction
+from rsfix.methods.base import Correction
+from rsfix.methods.flow import FlowCorrector, FlowMethodConfig, correct_pair_flow, run_flow_method
 
 W, H = 160, 120
 
@@ -42,6 +42,13 @@ def test_recovers_global_shutter_frame_that_identity_misses(rotation_pairs: list
         identity = _psnr(pair["gs_f"], cur.astype(np.float32) / 255.0)
         assert method >= identity + 8.0, (method, identity)
         assert method >= 28.0, method
+
+
+def correct_pair_flow_float(prev: np.ndarray, cur: np.ndarray, cfg: FlowMethodConfig = FlowMethodConfig(),
+                            want_flow: bool = False) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """The method's HxWx3 float32 [0, 1] image (its uint8 result / 255) and flows."""
+    r = run_flow_method(prev, cur, cfg, want_flow=want_flow)
+    return r.image.astype(np.float32) / np.float32(255.0), r.flow_prev, r.flow_cur
 
 
 def test_zero_readout_is_a_global_shutter_no_op(rotation_pairs: list[dict]) -> None:
@@ -126,7 +133,7 @@ def test_rejects_wrong_frames() -> None:
 
 
 def test_constant_velocity_displacement_matches_closed_form() -> None:
-    from rsfix.flowmethod.timing import displacement_to_target, target_time
+    from rsfix.methods.flow.timing import displacement_to_target, target_time
 
     h, w, u, gamma = 10, 4, 6.0, 0.5
     ys = np.arange(h, dtype=np.float32)[:, None]
@@ -144,25 +151,30 @@ def test_constant_velocity_displacement_matches_closed_form() -> None:
     assert target_time("middle", gamma) == pytest.approx(1.25)
 
 
-def test_extra_displacement_hook_applies_a_motion_model_correction() -> None:
-    """``flow_method_parts(extra=...)``: zero corrections change nothing; the simulator's exact
-    residual (G - D) under vibration, where constant velocity fails, lifts PSNR well above the
-    method's own, and the returned flows include the correction."""
-    from rsfix.flowmethod.correct import flow_method_parts
+def test_a_correction_of_the_motion_model_enters_through_the_warp() -> None:
+    """The pipeline's steps (estimate_flows, warp_frames, fuse_frames) take a correction of the
+    constant-velocity displacements (how wobble and scripts/oracle_row_correction.py plug in):
+    zero changes nothing; the simulator's exact residual under vibration, where constant
+    velocity fails, lifts PSNR well above the method's own."""
+    from rsfix.methods.flow.method import estimate_flows, fuse_frames, make_dis, warp_frames
 
     d = render_pair(7, SynthConfig(width=W, height=H, motion="vibration", textures="train"))
     prev, cur = _u8(d["rs"][0]), _u8(d["rs"][1])
-    base = flow_method_parts(prev, cur)
+    base = run_flow_method(prev, cur, keep_parts=True)
+    f01, f10, _ = estimate_flows(prev, cur, make_dis("fast", 3))
+
+    def with_extra(extra: list[np.ndarray] | None) -> np.ndarray:
+        warped, weight, holes, _ = warp_frames(prev, cur, f01, f10, 1.0, 1.0, 1.0, extra)
+        return fuse_frames(warped, weight, holes)[0]
+
     zeros = [np.zeros_like(base.flow_prev), np.zeros_like(base.flow_cur)]
-    same = flow_method_parts(prev, cur, extra=zeros)
-    assert np.array_equal(same.image, base.image)
+    assert np.array_equal(with_extra(zeros), base.image) and np.array_equal(with_extra(None), base.image)
     residual = [np.where(d["flow_valid"][k][..., None], d["flow"][k] - f, 0.0).astype(np.float32)
                 for k, f in enumerate((base.flow_prev, base.flow_cur))]
-    exact = flow_method_parts(prev, cur, extra=residual)
-    assert _psnr(d["gs_f"], exact.image) > _psnr(d["gs_f"], base.image) + 5.0
-    assert np.allclose(exact.flow_cur, base.flow_cur + residual[1])
-    with pytest.raises(ValueError, match="extra must be two"):
-        flow_method_parts(prev, cur, extra=[residual[0][:-1], residual[1]])
+    exact = with_extra(residual).astype(np.float32) / 255.0
+    assert _psnr(d["gs_f"], exact) > _psnr(d["gs_f"], base.image.astype(np.float32) / 255.0) + 5.0
+    # The parts' float image is exactly the uint8 result / 255.
+    assert np.array_equal(base.parts.image, base.image.astype(np.float32) * np.float32(1 / 255))
 
 
 def _vibrating_pair(seed: int, freq: float, width: int = 320, height: int = 240) -> dict:
@@ -179,8 +191,8 @@ def _vibrating_pair(seed: int, freq: float, width: int = 320, height: int = 240)
 def test_wobble_model_finds_the_vibration_and_undoes_the_jello(freq: float) -> None:
     """Constant velocity cannot describe a camera shaking within a frame; the fitted rotation
     trajectory finds the shake's frequency and corrects far better."""
-    from rsfix.flowmethod.correct import _dis_flow, _gray_pair, _grid, fb_error, make_dis
-    from rsfix.flowmethod.wobble import fit_wobble
+    from rsfix.methods.flow.method import _grid, estimate_flows, fb_error, make_dis
+    from rsfix.methods.flow.wobble import fit_wobble
 
     d = _vibrating_pair(11, freq)
     prev, cur = _u8(d["rs"][0]), _u8(d["rs"][1])
@@ -192,11 +204,9 @@ def test_wobble_model_finds_the_vibration_and_undoes_the_jello(freq: float) -> N
     valid = d["flow_valid"][1]
     err, err_plain = (np.median(np.linalg.norm(f - d["flow"][1], axis=-1)[valid]) for f in (flow_cur, plain_flow))
     assert err < 0.5 * err_plain, (err, err_plain)
-    dis = make_dis("fast", 3)
-    g0, g1 = _gray_pair(prev, cur)
-    f01, f10 = _dis_flow(dis, g0, g1), _dis_flow(dis, g1, g0)
+    f01, f10, grey = estimate_flows(prev, cur, make_dis("fast", 3))
     grid = _grid(*f01.shape[:2])
-    fit = fit_wobble(f01, f10, (g0, g1), 1.0, fb=(fb_error(f01, f10, grid), fb_error(f10, f01, grid)))
+    fit = fit_wobble(f01, f10, grey, 1.0, fb=(fb_error(f01, f10, grid), fb_error(f10, f01, grid)))
     assert fit.freq == pytest.approx(freq, abs=0.1)
 
 

@@ -1,4 +1,4 @@
-"""The hybrid method: flow method + refinement network (rsfix.hybrid), its training loop and CLI."""
+"""The hybrid method: flow method + refinement network (rsfix.methods.hybrid), its training loop and CLI."""
 from __future__ import annotations
 
 import json
@@ -8,16 +8,16 @@ import av
 import numpy as np
 import pytest
 import torch
+from media import make_clip
 from typer.testing import CliRunner
 
-from media import make_clip
 from rsfix.cli.main import app
-from rsfix.flowmethod import FlowMethodConfig, correct_pair_flow, correct_pair_flow_float
-from rsfix.flowmethod.correct import flow_method_parts
-from rsfix.hybrid import HybridNet, refine
-from rsfix.hybrid.corrector import MODEL_NAME, HybridCorrector, inputs_from_parts, load_hybrid, predict_float
-from rsfix.hybrid.train import build_cache, crop_batch
+from rsfix.methods.flow import FlowMethodConfig, correct_pair_flow, run_flow_method
+from rsfix.methods.hybrid import HybridNet, refine
+from rsfix.methods.hybrid.corrector import MODEL_NAME, HybridCorrector, flow_parts, inputs_from_parts, load_hybrid
+from rsfix.methods.registry import HYBRID_WEIGHTS_NAME, WEIGHTS_DIR_ENV, build_corrector
 from rsfix.model.checkpoint import save_safetensors
+from rsfix.training.hybrid import build_cache, crop_batch
 
 runner = CliRunner()
 
@@ -45,11 +45,16 @@ def _save(net: HybridNet, path: Path, **meta: str) -> Path:
     return path
 
 
+def _image(net: HybridNet, prev: np.ndarray, cur: np.ndarray) -> np.ndarray:
+    return HybridCorrector(net).correct_batch([prev], [cur])[0].image
+
+
 def test_parts_match_the_flow_method(pair: tuple[np.ndarray, np.ndarray]) -> None:
     prev, cur = pair
-    p = flow_method_parts(prev, cur)
-    image, fp, fc = correct_pair_flow_float(prev, cur)
-    assert np.array_equal(p.image, image) and np.array_equal(p.flow_prev, fp) and np.array_equal(p.flow_cur, fc)
+    p = flow_parts(prev, cur, FlowMethodConfig())
+    r = run_flow_method(prev, cur)
+    assert np.array_equal(p.image, r.image.astype(np.float32) * np.float32(1 / 255))
+    assert np.array_equal(p.flow_prev, r.flow_prev) and np.array_equal(p.flow_cur, r.flow_cur)
     h, w = cur.shape[:2]
     assert all(x.shape == (h, w, 3) and 0 <= x.min() and x.max() <= 1 for x in p.warped)
     assert all(x.shape == (h, w) and x.min() >= 0 for x in p.weights)
@@ -59,7 +64,6 @@ def test_parts_match_the_flow_method(pair: tuple[np.ndarray, np.ndarray]) -> Non
 def test_untrained_network_reproduces_the_flow_method_exactly(pair: tuple[np.ndarray, np.ndarray]) -> None:
     prev, cur = pair
     net = HybridNet()  # zero-initialised head
-    assert np.array_equal(predict_float(net, prev, cur), correct_pair_flow_float(prev, cur)[0])
     c = HybridCorrector(net).correct_batch([prev], [cur], want_flow=True)[0]
     ref = correct_pair_flow(prev, cur)
     assert c.image.dtype == np.uint8 and np.array_equal(c.image, ref.image)
@@ -71,7 +75,7 @@ def test_output_shapes_and_range(pair: tuple[np.ndarray, np.ndarray]) -> None:
     torch.manual_seed(0)
     net = HybridNet()
     torch.nn.init.normal_(net.head.weight, std=0.5)  # a wild network still gives a valid image
-    inp = inputs_from_parts(prev, cur, flow_method_parts(prev, cur))
+    inp = inputs_from_parts(prev, cur, flow_parts(prev, cur, FlowMethodConfig()))
     out = refine(net, inp)
     assert out.shape == (1, 3, 52, 70) and torch.isfinite(out).all()
     c = HybridCorrector(net).correct_batch([prev, cur], [cur, prev])
@@ -109,7 +113,8 @@ def test_save_load_round_trip(pair: tuple[np.ndarray, np.ndarray], tmp_path: Pat
     path = _save(net, tmp_path / "h.safetensors", auto_method="flow")
     loaded, meta = load_hybrid(path)
     assert meta["auto_method"] == "flow" and meta["model"] == MODEL_NAME
-    assert np.allclose(predict_float(loaded, prev, cur), predict_float(net, prev, cur), atol=1e-3)
+    # fp16 storage moves the image by at most one 8-bit step.
+    assert np.abs(_image(loaded, prev, cur).astype(int) - _image(net, prev, cur)).max() <= 1
     other = tmp_path / "other.safetensors"
     save_safetensors({"x": torch.zeros(2)}, other)
     with pytest.raises(ValueError, match="not hybrid weights"):
@@ -139,42 +144,30 @@ def test_cli_correct_with_hybrid_weights(tmp_path: Path, monkeypatch: pytest.Mon
     # Bad weights and missing weights: one error line, no traceback.
     r = runner.invoke(app, ["correct", str(clip), "-o", str(tmp_path / "x.mkv"), "--method", "hybrid", "--weights", str(clip)])
     assert r.exit_code == 1 and r.stderr.startswith("rsfix: error:") and "Traceback" not in r.output
-    import rsfix.cli.correct as cc
-
-    monkeypatch.setattr(cc, "shipped_hybrid_weights", lambda: (None, False))
+    monkeypatch.setenv(WEIGHTS_DIR_ENV, str(tmp_path))  # no shipped hybrid weights there
     r = runner.invoke(app, ["correct", str(clip), "-o", str(tmp_path / "y.mkv"), "--method", "hybrid"])
-    assert r.exit_code == 1 and "needs --weights" in r.stderr
+    assert r.exit_code == 1 and "needs a weights file" in r.stderr
 
 
 @pytest.mark.parametrize("auto_method,expected", [("hybrid", "hybrid"), ("flow", "wobble")])
 def test_auto_picks_hybrid_only_when_its_metadata_says_so(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                                          auto_method: str, expected: str) -> None:
-    import rsfix.cli.correct as cc
-
-    weights = _save(HybridNet(), tmp_path / "h.safetensors", auto_method=auto_method)
-    monkeypatch.setattr(cc, "_shipped_model_preferred", lambda: (None, False))
-    monkeypatch.setattr(cc, "HYBRID_WEIGHTS_NAME", "unused")
-    monkeypatch.setattr(cc, "shipped_hybrid_weights", lambda: (weights, auto_method == "hybrid"))
-    s = cc.Settings(cc.Method.auto, None, cc.Scan.top_to_bottom, 1.0, cc.Target.first, "cpu", cc.Precision.auto, "auto",
-                    False, None, False, False, True, False, False)
-    corrector, desc = cc.build_corrector(s)
-    assert desc["method"] == expected == corrector.name
-    s.readout = 0.5  # the network is trained for a full readout only: auto falls back to wobble
-    assert cc.build_corrector(s)[1]["method"] == "wobble"
+    # Shipped weights are looked up in $RSFIX_WEIGHTS_DIR first: a hybrid file there plays the shipped one.
+    _save(HybridNet(), tmp_path / HYBRID_WEIGHTS_NAME, auto_method=auto_method)
+    monkeypatch.setenv(WEIGHTS_DIR_ENV, str(tmp_path))
+    assert build_corrector("auto", device="cpu").name == expected
+    # The network is trained for a full readout only: auto falls back to wobble.
+    assert build_corrector("auto", readout=0.5).name == "wobble"
 
 
 def test_auto_with_hybrid_weights_runs_the_hybrid(tmp_path: Path) -> None:
-    import rsfix.cli.correct as cc
-
     weights = _save(HybridNet(), tmp_path / "h.safetensors", auto_method="flow")
-    s = cc.Settings(cc.Method.auto, weights, cc.Scan.top_to_bottom, 1.0, cc.Target.first, "cpu", cc.Precision.auto, "auto",
-                    False, None, False, False, True, False, False)
-    corrector, desc = cc.build_corrector(s)
-    assert desc["method"] == "hybrid" == corrector.name and desc["weights"] == str(weights)
+    corrector = build_corrector("auto", weights=weights)
+    assert corrector.name == "hybrid" and corrector.describe()["weights"] == str(weights)
 
 
 def test_psnr_loss_is_minus_the_mean_crop_psnr() -> None:
-    from rsfix.hybrid.train import loss_fn
+    from rsfix.training.hybrid import loss_fn
 
     gt = torch.zeros(2, 3, 4, 4)
     pred = torch.stack([torch.full((3, 4, 4), 0.1), torch.full((3, 4, 4), 0.01)])  # 20 dB and 40 dB

@@ -8,7 +8,8 @@ import torch
 import torch.nn.functional as F
 from skimage.metrics import peak_signal_noise_ratio
 
-from rsfix.inference import InferenceConfig, SUNetRunner, cpu_has_amx_bf16, select_device, select_precision
+from rsfix.methods.device import select_device
+from rsfix.methods.sunet.runner import InferenceConfig, SUNetRunner, cpu_has_amx_bf16, select_precision
 from rsfix.model import SUNet
 from rsfix.model.checkpoint import map_official_state_dict
 from rsfix.model.fused import fuse_for_inference, fusion_available
@@ -80,7 +81,7 @@ def test_runner_rejects_mismatched_frames(model: SUNet) -> None:
 def test_fast_cost_pair_equals_reference_in_float32() -> None:
     g = torch.Generator().manual_seed(5)
     a, c = torch.randn(2, 2, 24, 9, 13, generator=g)
-    for got, want in zip(cost_pair_fast(a, c, 4), cost_pair_reference(a, c, 4)):
+    for got, want in zip(cost_pair_fast(a, c, 4, 0.1), cost_pair_reference(a, c, 4)):
         torch.testing.assert_close(got, want, atol=1e-6, rtol=1e-5)
 
 
@@ -164,7 +165,7 @@ def test_select_precision() -> None:
 def test_video_window_encodes_each_frame_once_with_the_same_result(model: SUNet) -> None:
     import numpy as np
 
-    from rsfix.predictor import SUNetPredictor
+    from rsfix.methods.sunet.predictor import SUNetPredictor
 
     g = np.random.default_rng(7)
     frames = [g.integers(0, 256, (40, 56, 3), dtype=np.uint8) for _ in range(5)]
@@ -186,7 +187,7 @@ def test_video_window_encodes_each_frame_once_with_the_same_result(model: SUNet)
 def test_refilled_frame_buffer_gets_fresh_features(model: SUNet) -> None:
     import numpy as np
 
-    from rsfix.predictor import SUNetPredictor
+    from rsfix.methods.sunet.predictor import SUNetPredictor
 
     g = np.random.default_rng(8)
     a, b, c = (g.integers(0, 256, (32, 48, 3), dtype=np.uint8) for _ in range(3))

@@ -8,8 +8,15 @@ import torch
 
 from rsfix.model import SUNet, SUNetOutput
 from rsfix.training.losses import (
-    LossWeights, VGG19Conv33, downsample_flow, flow_supervision, gt_pyramid, load_vgg19_conv33, masked_l1,
-    smoothness, sunet_loss,
+    LossWeights,
+    VGG19Conv33,
+    downsample_flow,
+    flow_supervision,
+    gt_pyramid,
+    load_vgg19_conv33,
+    masked_l1,
+    smoothness,
+    sunet_loss,
 )
 
 

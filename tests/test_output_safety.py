@@ -7,9 +7,9 @@ import os
 from pathlib import Path
 
 import pytest
+from media import make_clip
 from typer.testing import CliRunner
 
-from media import make_clip
 from rsfix.cli.main import app
 from rsfix.video.folder import MANIFEST, StagedFolder
 

@@ -6,19 +6,29 @@ from collections.abc import Sequence
 import numpy as np
 import pytest
 
+from rsfix.methods.base import Correction, correct_first_by_time_reversal
 from rsfix.pipeline.scan import Scan, flow_from_top_to_bottom, from_top_to_bottom, to_top_to_bottom
 from rsfix.pipeline.stream import SequenceTooShortError, correct_frames
-from rsfix.pipeline.types import Correction
 
 
 class Recorder:
     """Returns ``cur`` as the 'correction' and records every pair it was given."""
 
     name = "recorder"
+    lookahead = 0
+    frame_dtype = np.uint8
+    device = "cpu"
 
     def __init__(self) -> None:
         self.pairs: list[tuple[np.ndarray, np.ndarray]] = []
         self.batches: list[int] = []
+
+    def describe(self) -> dict:
+        return {"method": self.name, "device": self.device}
+
+    def correct_first(self, first: np.ndarray, second: np.ndarray, want_flow: bool = False) -> Correction:
+        # Like SUNet: trained for the later frame's time only.
+        return correct_first_by_time_reversal(self, first, second, want_flow)
 
     def correct_batch(self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray], want_flow: bool = False) -> list[Correction]:
         self.batches.append(len(prev))
@@ -45,7 +55,7 @@ def test_one_output_per_input_and_frame_i_comes_from_pair_i_minus_1_i() -> None:
         assert np.array_equal(out[i].image, src[i])
 
 
-def test_frame_0_without_correct_first_uses_the_time_reversed_upside_down_pair() -> None:
+def test_frame_0_by_time_reversal_uses_the_reversed_upside_down_pair() -> None:
     rec = Recorder()
     src = frames(3)
     out = list(correct_frames(src, rec, want_flow=True))
@@ -127,7 +137,7 @@ class ExactFirst(Recorder):
         return Correction(image=first.copy())
 
 
-def test_frame_0_uses_correct_first_when_the_corrector_has_it() -> None:
+def test_frame_0_comes_from_correct_first_in_time_order() -> None:
     rec = ExactFirst()
     src = frames(4)
     out = list(correct_frames(src, rec, batch_size=3))
@@ -139,7 +149,7 @@ def test_frame_0_uses_correct_first_when_the_corrector_has_it() -> None:
 
 def test_flow_method_makes_every_frame_including_frame_0_at_its_own_first_scanline() -> None:
     from rsfix.data.synth import Motion, SynthConfig, render_sequence
-    from rsfix.flowmethod import FlowCorrector
+    from rsfix.methods.flow import FlowCorrector
 
     cfg = SynthConfig(width=160, height=120, scene="plane", textures="train")
     seq = render_sequence(3, cfg, 3, motion=Motion(omega=(0.0, 0.04, 0.01), velocity=(0.0, 0.0, 0.0)))

@@ -7,14 +7,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from media import make_clip
 from typer.testing import CliRunner
 
-from media import make_clip
 from rsfix.cli.main import app
+from rsfix.methods.registry import SUNET_WEIGHTS_NAME, default_weights_path
+from rsfix.methods.sunet.predictor import load_model
 from rsfix.model.checkpoint import read_weights
-from rsfix.predictor import DEFAULT_WEIGHTS_NAME, default_weights_path, load_model
 
-SHIPPED = Path(__file__).resolve().parents[1] / "weights" / DEFAULT_WEIGHTS_NAME
+SHIPPED = Path(__file__).resolve().parents[1] / "weights" / SUNET_WEIGHTS_NAME
 runner = CliRunner()
 
 

@@ -13,12 +13,12 @@ from torch.utils.data import Dataset
 from typer.testing import CliRunner
 
 from rsfix.model.checkpoint import read_weights
+from rsfix.training.checkpoints import export_fp16
+from rsfix.training.config import TrainConfig, flow_weight_at, loss_weights_at, lr_at
 from rsfix.training.distributed import DistInfo
-from rsfix.training.trainer import (
-    IndexedSamples, SynthSource, TrainConfig, export_fp16, flow_weight_at, hflip, loss_weights_at, lr_at, random_crop,
-    train,
-)
 from rsfix.training.losses import LossWeights
+from rsfix.training.sources import IndexedSamples, SynthSource, hflip, training_crop
+from rsfix.training.trainer import train
 
 
 class TinyPairs(Dataset):
@@ -108,7 +108,7 @@ def test_schedules() -> None:
 
 def test_crop_keeps_full_height_and_hflip_negates_horizontal_flow() -> None:
     sample = TinyPairs(h=40)[0]
-    crop = random_crop(sample, 48, torch.Generator().manual_seed(3))
+    crop = training_crop(sample, 48, torch.Generator().manual_seed(3))
     assert crop["rs"].shape == (2, 3, 32, 48)  # full height (cut to a multiple of 16), 48 wide
     assert crop["flow"].shape == (2, 2, 32, 48)
     flipped = hflip(crop)

@@ -1,4 +1,4 @@
-"""``rsfix eval``: PSNR / SSIM of SUNet, the flow method and identity on datasets or simulated pairs."""
+"""``rsfix eval``: PSNR / SSIM of any registered method (and identity) on datasets or simulated pairs."""
 from __future__ import annotations
 
 import json
@@ -8,15 +8,11 @@ from typing import Annotated, Optional
 
 import typer
 
-from rsfix.cli.common import Motion, UserError, cli_errors
+from rsfix.cli.common import Motion, Precision, UserError, cli_errors
+from rsfix.methods.registry import HYBRID_WEIGHTS_NAME, method_names
 
-
-class EvalMethod(str, Enum):
-    sunet = "sunet"
-    flow = "flow"
-    wobble = "wobble"
-    hybrid = "hybrid"
-    identity = "identity"
+# The registry's methods and the do-nothing baseline.
+EvalMethod = Enum("EvalMethod", {n: n for n in (*method_names(), "identity")}, type=str)  # type: ignore[misc]
 
 
 def _table(summary: dict[str, dict[str, float]], title: str) -> None:
@@ -34,63 +30,57 @@ def _table(summary: dict[str, dict[str, float]], title: str) -> None:
 def eval_command(
     method: Annotated[Optional[list[EvalMethod]], typer.Option("--method", "-m", help="Methods to score (repeatable); identity is always reported.")] = None,
     weights: Annotated[Optional[Path], typer.Option("--weights", "-w", help="SUNet weights (.safetensors or official .pth) for --method sunet.")] = None,
-    hybrid_weights: Annotated[Optional[Path], typer.Option("--hybrid-weights", help="Hybrid weights for --method hybrid (default: the shipped weights/rsfix-hybrid.safetensors).")] = None,
+    hybrid_weights: Annotated[Optional[Path], typer.Option("--hybrid-weights", help="Hybrid weights for --method hybrid (rsfix ships none yet).")] = None,
     data: Annotated[Optional[Path], typer.Option("--data", help="Carla-RS / Fastec-RS / synth folder (full-size pairs).")] = None,
     synth_val: Annotated[int, typer.Option(help="Render N held-out simulator pairs (textures='val', unseen seeds).")] = 0,
     motion: Annotated[Motion, typer.Option(help="Camera motion of --synth-val pairs.")] = Motion.smooth,
     synth_width: Annotated[int, typer.Option(help="Width of --synth-val pairs.")] = 320,
     synth_height: Annotated[int, typer.Option(help="Height of --synth-val pairs.")] = 240,
-    readout: Annotated[float, typer.Option(help="Readout/frame period for the flow method (and --synth-val).")] = 1.0,
+    readout: Annotated[float, typer.Option(help="Readout/frame period for the flow methods (and of --synth-val pairs).")] = 1.0,
     limit: Annotated[int, typer.Option(help="Score at most N pairs (0 = all).")] = 0,
     device: Annotated[str, typer.Option(help="Device for SUNet: cpu, cuda, cuda:1, mps.")] = "cpu",
+    precision: Annotated[Precision, typer.Option(help="SUNet's precision, as for rsfix correct.")] = Precision.auto,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON instead of a table.")] = False,
     csv: Annotated[Optional[Path], typer.Option("--csv", help="Write per-pair scores to this CSV file.")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
 ) -> None:
     """Score correction methods: PSNR (plain and masked, CRM-style), SSIM (scikit-image and paper)."""
-    methods = list(dict.fromkeys(method or [EvalMethod.flow]))
+    methods = [m.value for m in dict.fromkeys(method or [EvalMethod.flow]) if m.value != "identity"]
     if (data is None) == (synth_val <= 0):
         raise UserError("pass exactly one of --data DIR or --synth-val N")
-    if EvalMethod.sunet in methods and weights is None:
+    if "sunet" in methods and weights is None:
         raise UserError("--method sunet needs --weights PATH")
-    if weights is not None and not weights.is_file():
-        raise UserError(f"{weights}: no such weights file")
-    if EvalMethod.hybrid in methods and hybrid_weights is None:
-        from rsfix.cli.correct import shipped_hybrid_weights
+    if "hybrid" in methods and hybrid_weights is None:
+        from rsfix.methods.registry import shipped_file
 
-        hybrid_weights = shipped_hybrid_weights()[0]
+        hybrid_weights = shipped_file(HYBRID_WEIGHTS_NAME)
         if hybrid_weights is None:
-            raise UserError("--method hybrid needs --hybrid-weights PATH (no shipped weights/rsfix-hybrid.safetensors)")
-    if hybrid_weights is not None and not hybrid_weights.is_file():
-        raise UserError(f"{hybrid_weights}: no such weights file")
+            raise UserError(f"--method hybrid needs --hybrid-weights PATH (rsfix ships no {HYBRID_WEIGHTS_NAME})")
+    for path in (weights, hybrid_weights):
+        if path is not None and not path.is_file():
+            raise UserError(f"{path}: no such weights file")
     if data is not None and not data.is_dir():
         raise UserError(f"{data}: no such data folder")
     if csv is not None and not csv.parent.is_dir():
         raise UserError(f"{csv.parent}: no such folder for --csv")
 
     from rsfix.evaluation.evaluate import (
-        FlowMethod, IdentityMethod, SunetMethod, evaluate, folder_samples, summarize, synth_val_samples,
+        IdentityMethod,
+        build_method,
+        evaluate,
+        folder_samples,
+        summarize,
+        synth_val_samples,
     )
-    from rsfix.model.checkpoint import CheckpointError
+    from rsfix.methods.registry import MethodError
 
     runners = [IdentityMethod()]
-    try:
-        if EvalMethod.sunet in methods:
-            runners.append(SunetMethod(weights, device))  # type: ignore[arg-type]
-    except CheckpointError as e:
-        raise UserError(str(e)) from None
-    if EvalMethod.flow in methods:
-        runners.append(FlowMethod(readout))
-    if EvalMethod.wobble in methods:
-        runners.append(FlowMethod(readout, motion="wobble"))
-    if EvalMethod.hybrid in methods:
-        if readout != 1.0:
-            raise UserError("the hybrid network is trained for --readout 1.0 only")
-        from rsfix.evaluation.evaluate import HybridMethod
-
+    for name in methods:
+        files = {"sunet": weights, "hybrid": hybrid_weights}
         try:
-            runners.append(HybridMethod(hybrid_weights))
-        except ValueError as e:
+            runners.append(build_method(name, weights=files.get(name, weights if name == "auto" else None),
+                                        readout=readout, device=device, precision=precision.value))
+        except MethodError as e:
             raise UserError(str(e)) from None
     if data is not None:
         samples = folder_samples(str(data))

@@ -20,68 +20,31 @@ alone with ``--skip-existing``).
 from __future__ import annotations
 
 import os
-import re
 import string
-from dataclasses import dataclass
 from pathlib import Path
 
 from rsfix.cli.common import UserError
+from rsfix.pipeline.job import Job
+from rsfix.pipeline.sinks import frame_name, has_frame_pattern, pattern_regex
+from rsfix.video.images import IMAGE_EXTENSIONS as IMAGE_SUFFIXES
 
 STDIO = "-"
 VIDEO_SUFFIXES = frozenset({".mp4", ".mkv", ".mov", ".avi", ".webm", ".m4v", ".y4m", ".ts", ".mxf", ".nut"})
 # Suffixes the writer can produce (a y4m cannot hold an encoded stream: its outputs become .mp4).
 OUTPUT_SUFFIXES = VIDEO_SUFFIXES - {".y4m"}
-IMAGE_SUFFIXES = frozenset({".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp"})
 DEFAULT_NAME = "{stem}{ext}"
-_PATTERN = re.compile(r"%0?(\d*)d")
-
-
-@dataclass(frozen=True)
-class Job:
-    """One input and where its output goes.
-
-    ``kind``: ``video`` (a file), ``stdout``, or ``images`` (an image folder ``dst``; frame
-    names from ``pattern`` such as ``%06d.png``, or the input's own names when None).
-    ``flow_dir``: where ``--save-flow`` writes, or None. ``skip``: the reason this job is
-    left out (``--skip-existing``), ``error``: why it cannot run (a missing input), else None.
-    """
-
-    src: str
-    dst: str
-    kind: str
-    pattern: str | None = None
-    flow_dir: Path | None = None
-    skip: str | None = None
-    error: str | None = None
-
-    @property
-    def folder_input(self) -> bool:
-        return self.src != STDIO and Path(self.src).is_dir()
 
 
 def output_kind(output: str) -> str:
     """``stdout``, ``sequence`` (a ``%d`` pattern), ``folder`` or ``file`` for an ``-o`` value."""
     if output == STDIO:
         return "stdout"
-    if _PATTERN.search(Path(output).name):
+    if has_frame_pattern(Path(output).name):
         return "sequence"
     p = Path(output)
     if output.endswith(("/", os.sep)) or p.is_dir() or (not p.exists() and p.suffix == ""):
         return "folder"
     return "file"
-
-
-def frame_name(pattern: str, index: int) -> str:
-    """The file name of frame ``index`` of an image-sequence pattern such as ``%06d.png``."""
-    return _PATTERN.sub(lambda m: f"{index:0{m.group(1) or 1}d}", pattern, count=1)
-
-
-def _pattern_regex(pattern: str) -> re.Pattern[str]:
-    """A regex matching every file name of an image-sequence pattern (``%06d.png`` -> digits + ``.png``)."""
-    m = _PATTERN.search(pattern)
-    if m is None:
-        return re.compile(re.escape(pattern))
-    return re.compile(re.escape(pattern[: m.start()]) + r"\d+" + re.escape(pattern[m.end() :]))
 
 
 def render_name(template: str, src: str) -> str:
@@ -261,7 +224,7 @@ def _check_safety(jobs: list[Job], inputs: list[str], batch_folder: bool) -> Non
                 if hit is not None:
                     raise UserError(f"{hit}: the output would overwrite an input; write the frames elsewhere")
                 if job.pattern:
-                    rx = _pattern_regex(job.pattern)
+                    rx = pattern_regex(job.pattern)
                     hit = next((p for p in ins if p.parent == t and rx.fullmatch(p.name)), None)
                     if hit is not None:
                         raise UserError(f"{hit}: the image sequence would overwrite this input; write the frames elsewhere")

@@ -226,6 +226,11 @@ def pair_to_sample(pair: dict[str, Any], target: str = "first") -> dict[str, Any
     return sample
 
 
+def render_sample(seed: int, cfg: SynthConfig, target: str = "first") -> dict[str, Any]:
+    """One simulator pair as a sample of the contract (target ``first``: with GT flows)."""
+    return pair_to_sample(render_pair(seed, cfg), target)
+
+
 class SynthStream(IterableDataset):
     """An endless stream of simulated pairs rendered on the fly.
 

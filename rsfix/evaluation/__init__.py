@@ -1,6 +1,6 @@
-"""Evaluation: PSNR / SSIM metrics and a runner that scores SUNet, the flow method and identity."""
-from rsfix.evaluation.evaluate import FlowMethod, IdentityMethod, PairScore, SunetMethod, evaluate, summarize
+"""Evaluation: PSNR / SSIM metrics and a runner that scores any registered method and identity."""
+from rsfix.evaluation.evaluate import CorrectorMethod, IdentityMethod, PairScore, build_method, evaluate, summarize
 from rsfix.evaluation.metrics import psnr, ssim, ssim_paper
 
-__all__ = ["FlowMethod", "IdentityMethod", "PairScore", "SunetMethod", "evaluate", "psnr", "ssim",
+__all__ = ["CorrectorMethod", "IdentityMethod", "PairScore", "build_method", "evaluate", "psnr", "ssim",
            "ssim_paper", "summarize"]

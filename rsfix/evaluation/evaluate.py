@@ -1,16 +1,19 @@
-"""Evaluate correction methods on RS/GS pairs: SUNet, the optical-flow method, the hybrid, identity.
+"""Evaluate correction methods on RS/GS pairs: any registered method, and identity.
 
-A *method* maps one sample's RS pair ([2, 3, H, W] float RGB [0, 1]) to the predicted GS
-image at the first scanline of the later frame (HxWx3 float RGB [0, 1]). Every pair is
-scored with PSNR (unmasked and masked by the sample's mask, CRM-style), scikit-image SSIM
-and the paper-compatible SSIM (:mod:`rsfix.evaluation.metrics`).
+A *method* here maps one sample's RS pair ([2, 3, H, W] float RGB [0, 1]) to the predicted GS
+image at the first scanline of the later frame (HxWx3 float RGB [0, 1]). Every registered
+method is scored through one adapter, :class:`CorrectorMethod`, which runs exactly what the
+product runs: the frames are rounded to uint8 (what a decoder hands it), corrected by the
+:class:`~rsfix.methods.base.Corrector` that :func:`rsfix.methods.registry.build_corrector`
+builds, and the uint8 result is scored. Every pair is scored with PSNR (unmasked and masked by
+the sample's mask, CRM-style), scikit-image SSIM and the paper-compatible SSIM
+(:mod:`rsfix.evaluation.metrics`).
 """
 from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
@@ -49,64 +52,23 @@ class IdentityMethod:
         return _hwc(rs[1])
 
 
-class FlowMethod:
-    """rsfix's classical method (DIS optical flow + constant-velocity warping, or with
-    ``motion="wobble"`` the fitted camera-shake model, named "wobble"), on uint8 frames."""
+class CorrectorMethod:
+    """A :class:`~rsfix.methods.base.Corrector` scored as the product runs it (see the module docstring)."""
 
-    def __init__(self, readout: float = 1.0, motion: str = "constant") -> None:
-        from rsfix.flowmethod import FlowMethodConfig
-
-        self.cfg = FlowMethodConfig(readout=readout, target="first", motion=motion)
-        self.name = self.cfg.method_name
+    def __init__(self, corrector: Any, name: str | None = None) -> None:
+        self.corrector = corrector
+        self.name = name or corrector.name
 
     def predict(self, rs: torch.Tensor) -> np.ndarray:
-        from rsfix.flowmethod import correct_pair_flow_float
-
-        image, _, _ = correct_pair_flow_float(_uint8(rs[0]), _uint8(rs[1]), self.cfg, want_flow=False)
-        return np.asarray(image, np.float32)
+        c = self.corrector.correct_batch([_uint8(rs[0])], [_uint8(rs[1])])[0]
+        return c.image.astype(np.float32) * np.float32(1.0 / 255.0)
 
 
-class SunetMethod:
-    """SUNet from a weights file; any input size (replicate-padded bottom/right to 16, cropped back)."""
+def build_method(name: str, **options: Any) -> CorrectorMethod:
+    """The registered method ``name`` (readout, weights, ... as :func:`rsfix.methods.registry.build_corrector`)."""
+    from rsfix.methods.registry import build_corrector
 
-    name = "sunet"
-
-    def __init__(self, weights: str | Path, device: str = "cpu") -> None:
-        from rsfix.model.checkpoint import load_sunet
-
-        self.model, self.info = load_sunet(weights, device)
-        self.device = torch.device(device)
-
-    @torch.inference_mode()
-    def predict(self, rs: torch.Tensor) -> np.ndarray:
-        from rsfix.ops import InputPadder
-
-        h, w = rs.shape[-2:]
-        padder = InputPadder(h, w)
-        x = padder.pad(rs.to(self.device).float())
-        out = self.model(x[0:1], x[1:2])
-        return _hwc(padder.unpad(out.image)[0].clamp(0, 1))
-
-
-class HybridMethod:
-    """The flow method refined by rsfix's hybrid network (weights file, or a network in memory)."""
-
-    name = "hybrid"
-
-    def __init__(self, weights: str | Path | None = None, net: Any = None) -> None:
-        from rsfix.flowmethod.correct import FlowMethodConfig, make_dis
-        from rsfix.hybrid.corrector import load_hybrid
-
-        if (weights is None) == (net is None):
-            raise ValueError("pass exactly one of weights or net")
-        self.net = load_hybrid(weights)[0] if weights is not None else net.eval()
-        self.cfg = FlowMethodConfig(readout=1.0, target="first")
-        self.dis = make_dis(self.cfg.preset, self.cfg.patch_stride)
-
-    def predict(self, rs: torch.Tensor) -> np.ndarray:
-        from rsfix.hybrid.corrector import predict_float
-
-        return predict_float(self.net, _uint8(rs[0]), _uint8(rs[1]), self.cfg, self.dis)
+    return CorrectorMethod(build_corrector(name, **options), name)
 
 
 @dataclass
@@ -184,8 +146,8 @@ def summarize(scores: Sequence[PairScore]) -> dict[str, dict[str, float]]:
 
 def synth_val_samples(n: int, width: int, height: int, motion: str, gamma: float = 1.0) -> Iterable[dict[str, Any]]:
     """``n`` simulator pairs with the held-out textures ('val') and seeds no training run uses."""
+    from rsfix.data.datasets import render_sample
     from rsfix.data.synth import SynthConfig
-    from rsfix.training.trainer import render_sample
 
     cfg = SynthConfig(width=width, height=height, gamma=gamma, motion=motion, textures="val")
     for i in range(n):
@@ -193,9 +155,13 @@ def synth_val_samples(n: int, width: int, height: int, motion: str, gamma: float
 
 
 def folder_samples(root: str) -> Iterable[dict[str, Any]]:
-    """Every pair of a Carla-RS / Fastec-RS / synth folder, full size, in dataset order."""
-    from rsfix.training.trainer import open_dataset
+    """Every pair of a Carla-RS / Fastec-RS / synth folder, full size, in dataset order
+    (ValueError with one line for a folder of none of these layouts)."""
+    from rsfix.data.datasets import open_dataset
 
-    ds = open_dataset(root)
+    try:
+        ds = open_dataset(root)
+    except FileNotFoundError as e:
+        raise ValueError(str(e)) from None
     for i in range(len(ds)):  # type: ignore[arg-type]
         yield ds[i]

@@ -5,7 +5,6 @@ modules the official forward pass never runs (or whose outputs it discards) are 
 """
 from __future__ import annotations
 
-import json
 import re
 import zipfile
 from collections.abc import Callable, Mapping
@@ -226,8 +225,3 @@ def load_sunet(path: str | Path, device: torch.device | str = "cpu") -> tuple[SU
     model = SUNet()
     model.load_state_dict({k: v.float() for k, v in sd.items()}, strict=True)
     return model.to(device).eval(), info
-
-
-def info_json(info: WeightsInfo) -> str:
-    """WeightsInfo as pretty JSON."""
-    return json.dumps(info.__dict__, indent=2)

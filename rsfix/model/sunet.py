@@ -43,7 +43,7 @@ class SUNetOps:
 
     ``cost_pair(a, c, d)`` returns both streams' activated cost volumes (see
     :func:`cost_pair_reference`); ``splat(values, flow)`` is :func:`rsfix.ops.forward_splat`'s
-    contract. The defaults are the float32 references; :mod:`rsfix.inference` passes
+    contract. The defaults are the float32 references; :mod:`rsfix.methods.sunet.runner` passes
     inference-speed versions.
     """
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from rsfix.model.blocks import LEAKY_SLOPE
 from rsfix.ops.splat import EPS, RADIUS, SIGMA2, window_candidates
 
 
@@ -73,12 +72,14 @@ def reverse_cost_volume(cost: torch.Tensor, max_displacement: int = 4) -> torch.
     return rev.permute(0, 3, 1, 2)
 
 
-def cost_pair_fast(a: torch.Tensor, c: torch.Tensor, max_displacement: int) -> tuple[torch.Tensor, torch.Tensor]:
+def cost_pair_fast(a: torch.Tensor, c: torch.Tensor, max_displacement: int,
+                   negative_slope: float) -> tuple[torch.Tensor, torch.Tensor]:
     """(LeakyReLU(cost_volume(a, c)), LeakyReLU(cost_volume(c, a))) with one banded product.
 
-    Same contract as :func:`rsfix.model.sunet.cost_pair_reference`.
+    Same contract as :func:`rsfix.model.sunet.cost_pair_reference` (SUNet's slope is 0.1; the
+    reverse volume is a permutation of the forward one, so one activation serves both).
     """
-    fwd = F.leaky_relu(cost_volume_banded(a, c, max_displacement), LEAKY_SLOPE)
+    fwd = F.leaky_relu(cost_volume_banded(a, c, max_displacement), negative_slope)
     return fwd, reverse_cost_volume(fwd, max_displacement)
 
 

@@ -7,20 +7,43 @@ measures its own busy time, so the summary can show where the time went.
 from __future__ import annotations
 
 import json
+import sys
 import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
+from fractions import Fraction
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
+from rsfix.methods.base import Correction, Corrector
 from rsfix.pipeline.flowviz import flow_scale, flow_to_rgb
 from rsfix.pipeline.scan import Scan
+from rsfix.pipeline.sinks import Encoding, TruncationGuard, open_sink
 from rsfix.pipeline.stream import correct_frames
-from rsfix.pipeline.types import Correction, Corrector
+from rsfix.video import STDIO, open_source
 from rsfix.video.folder import StagedFolder
 from rsfix.video.threads import BackgroundWriter, prefetch
+
+
+@dataclass(frozen=True)
+class Job:
+    """One input and where its output goes.
+
+    ``kind``: ``video`` (a file), ``stdout``, or ``images`` (an image folder ``dst``; frame
+    names from ``pattern`` such as ``%06d.png``, or the input's own names when None).
+    ``flow_dir``: where ``--save-flow`` writes, or None. ``skip``: why this job is left out
+    (``--skip-existing``), ``error``: why it cannot run (a missing input), else None.
+    """
+
+    src: str
+    dst: str
+    kind: str
+    pattern: str | None = None
+    flow_dir: Path | None = None
+    skip: str | None = None
+    error: str | None = None
 
 
 class FrameSink(Protocol):
@@ -183,3 +206,59 @@ def run_job(
         raise
     times.wall = time.perf_counter() - start
     return stats
+
+
+@dataclass(frozen=True)
+class JobOptions:
+    """How :func:`correct_job` runs: ``overwrite`` existing outputs (only this job's names),
+    ``fps`` of image-folder inputs (None: 30), ``allow_truncated`` inputs (a note instead of
+    an error), ``raw_flow`` .npy files beside the flow pictures, ``batch_size`` pairs per call."""
+
+    encoding: Encoding = Encoding()
+    overwrite: bool = False
+    fps: Fraction | None = None
+    allow_truncated: bool = False
+    raw_flow: bool = False
+    batch_size: int = 1
+    scan: Scan = Scan.top_to_bottom
+
+
+def correct_job(job: Job, corrector: Corrector, options: JobOptions = JobOptions(),
+                progress: Callable[[int | None, str], Any] | None = None) -> JobStats:
+    """Correct the input of ``job`` into its output(s), atomically.
+
+    ``progress(total_frames, label)`` makes a progress object (``update(n)``, ``close()``).
+    Raises :class:`rsfix.video.VideoError` (including a truncated input without
+    ``allow_truncated``) and :class:`rsfix.pipeline.stream.SequenceTooShortError`; whatever is
+    raised, even Ctrl-C, nothing is left under the final names.
+    """
+    # threads=False: the pipeline decodes in its own read-ahead thread, where the decode
+    # time is measured; a second thread inside the reader would hide it. No audio is queued
+    # when no video output will drain it.
+    reader = open_source(job.src, fps=options.fps, threads=False, audio=job.kind != "images")
+    names = list(getattr(reader, "names", None) or []) or None
+    sink = flows = None
+    try:
+        sink = open_sink(reader, job.kind, job.dst, pattern=job.pattern, encoding=options.encoding,
+                         overwrite=options.overwrite)
+        if job.flow_dir is not None:
+            flows = FlowExporter(job.flow_dir, raw=options.raw_flow, overwrite=options.overwrite)
+        bar = progress(reader.info.frames, Path(job.src).name if job.src != STDIO else "stdin") if progress else None
+        stem = (lambda i: Path(names[i]).stem) if names else (lambda i: f"{i:06d}")
+        frames = TruncationGuard(reader, options.allow_truncated)
+        try:
+            stats = run_job(frames, sink, corrector, names=stem, batch_size=options.batch_size, scan=options.scan,
+                            flows=flows, progress=bar)
+        finally:
+            if bar is not None:
+                bar.close()
+        stats.notes.extend(getattr(sink, "notes", []))
+        stats.notes.extend(frames.notes)
+        return stats
+    finally:
+        if sys.exc_info()[0] is not None:
+            # run_job aborts both on failure; this covers one (or a signal) before it starts.
+            for part in (sink, flows):
+                if part is not None:
+                    part.abort()
+        reader.close()

@@ -1,15 +1,11 @@
 """The sliding two-frame window: a stream of RS frames in, a stream of corrected frames out.
 
 Frame convention: output frame i (i >= 1) is the global-shutter image at the first-scanline
-time of input frame i, computed from the pair (i-1, i). Frame 0 has no predecessor:
-
-- a corrector that can target the earlier frame of a pair (``correct_first``, e.g. the flow
-  method) makes it exactly, at frame 0's own first scanline, from the pair (0, 1);
-- otherwise (SUNet, trained for one target time) it is computed from the time-reversed pair
-  (1, 0) with both frames flipped upside down, which is again a valid top-to-bottom RS pair
-  (reversing time reverses the scan direction). That gives the global-shutter image at the
-  time of frame 0's *last* scanline: undistorted like every other frame, but up to one
-  readout later than its nominal time.
+time of input frame i, computed from the pair (i-1, i). Frame 0 has no predecessor: it is the
+corrector's :meth:`~rsfix.methods.base.Corrector.correct_first` of the pair (0, 1) -- exactly
+at frame 0's own first scanline for the flow methods and the hybrid, and from the
+time-reversed pair for SUNet (:func:`rsfix.methods.base.correct_first_by_time_reversal`:
+up to one readout later than its nominal time).
 """
 from __future__ import annotations
 
@@ -18,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rsfix.methods.base import Correction, Corrector
 from rsfix.pipeline.scan import Scan, flow_from_top_to_bottom, from_top_to_bottom, to_top_to_bottom
-from rsfix.pipeline.types import Correction, Corrector
 
 
 class SequenceTooShortError(ValueError):
@@ -31,21 +27,17 @@ class _Job:
     index: int  # output frame index
     prev: np.ndarray  # top-to-bottom frames as the corrector sees them
     cur: np.ndarray
-    reversed: bool = False  # frame 0's time-reversed, upside-down pair
-    first: bool = False  # frame 0 via the corrector's own correct_first(prev, cur)
+    first: bool = False  # frame 0: the corrector's correct_first(prev, cur)
 
 
-def _jobs(frames: Iterable[np.ndarray], scan: Scan, exact_first: bool) -> Iterator[_Job]:
+def _jobs(frames: Iterable[np.ndarray], scan: Scan) -> Iterator[_Job]:
     it = iter(frames)
     first = next(it, None)
     second = next(it, None)
     if first is None or second is None:
         raise SequenceTooShortError("need at least two frames to correct rolling shutter (got %d)" % (0 if first is None else 1))
     f0, f1 = to_top_to_bottom(first, scan), to_top_to_bottom(second, scan)
-    if exact_first:
-        yield _Job(0, f0, f1, first=True)
-    else:
-        yield _Job(0, np.ascontiguousarray(f1[::-1]), np.ascontiguousarray(f0[::-1]), reversed=True)
+    yield _Job(0, f0, f1, first=True)
     yield _Job(1, f0, f1)
     prev, i = f1, 2
     for frame in it:
@@ -54,15 +46,9 @@ def _jobs(frames: Iterable[np.ndarray], scan: Scan, exact_first: bool) -> Iterat
         prev, i = cur, i + 1
 
 
-def _undo(job: _Job, c: Correction, scan: Scan) -> Correction:
+def _undo(c: Correction, scan: Scan) -> Correction:
     """Map a correction back from the corrector's frame to the input's orientation."""
     image, fp, fc = c.image, c.flow_prev, c.flow_cur
-    if job.reversed:
-        # Undo the vertical flip; the pair was (frame 1, frame 0), so swap the flows back.
-        image = image[::-1]
-        fp, fc = fc, fp
-        fp = None if fp is None else fp[::-1] * np.array([1.0, -1.0], dtype=np.float32)
-        fc = None if fc is None else fc[::-1] * np.array([1.0, -1.0], dtype=np.float32)
     image = np.ascontiguousarray(from_top_to_bottom(image, scan))
     fp = None if fp is None else flow_from_top_to_bottom(np.ascontiguousarray(fp), scan)
     fc = None if fc is None else flow_from_top_to_bottom(np.ascontiguousarray(fc), scan)
@@ -85,7 +71,9 @@ def correct_frames(
     if batch_size < 1:
         raise ValueError(f"batch size must be >= 1, got {batch_size}")
     batch: list[_Job] = []
-    for job in _jobs(frames, Scan(scan), exact_first=hasattr(corrector, "correct_first")):
+    if getattr(corrector, "lookahead", 0):
+        raise ValueError(f"{corrector.name} declares a look-ahead of {corrector.lookahead} frame(s); this pipeline has none yet")
+    for job in _jobs(frames, Scan(scan)):
         batch.append(job)
         if len(batch) == batch_size:
             yield from _run(batch, corrector, Scan(scan), want_flow)
@@ -98,5 +86,5 @@ def _run(batch: list[_Job], corrector: Corrector, scan: Scan, want_flow: bool) -
     pairs = [j for j in batch if not j.first]
     out = iter(corrector.correct_batch([j.prev for j in pairs], [j.cur for j in pairs], want_flow=want_flow) if pairs else [])
     for job in batch:
-        c = corrector.correct_first(job.prev, job.cur, want_flow=want_flow) if job.first else next(out)  # type: ignore[attr-defined]
-        yield _undo(job, c, scan)
+        c = corrector.correct_first(job.prev, job.cur, want_flow=want_flow) if job.first else next(out)
+        yield _undo(c, scan)

@@ -29,16 +29,19 @@ from rsfix.video.writer import VideoWriter
 
 
 def open_source(
-    source: str | Path, *, fps: Fraction | int | None = None, threads: bool = True
+    source: str | Path, *, fps: Fraction | int | None = None, threads: bool = True, audio: bool = True
 ) -> VideoReader | ImageFolderReader:
     """Open ``source`` for reading: a folder of images, ``'-'`` (stdin) or a video file.
 
     ``fps`` is used for image folders only (default 30); a video keeps its own rate.
+    ``audio=False``: do not queue a video's audio packets (no writer will drain them).
     Raises :class:`VideoError` for a missing path or an unreadable input.
     """
+    if str(source) != STDIO and not Path(source).exists():
+        raise VideoError(f"{source}: no such file or folder")
     if str(source) != STDIO and Path(source).is_dir():
         return ImageFolderReader(source, fps=fps, threads=threads)
-    return VideoReader(source, threads=threads)
+    return VideoReader(source, threads=threads, audio=audio)
 
 
 __all__ = [

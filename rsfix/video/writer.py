@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import os
 import sys
-from dataclasses import replace
 from fractions import Fraction
 from pathlib import Path
 from typing import TYPE_CHECKING, BinaryIO
@@ -104,7 +103,6 @@ class VideoWriter(CloseOrAbort):
         odd_size: str = "pad",
         threads: int = 0,
     ) -> None:
-        import av
 
         self.name = source_name(target) if target != STDIO else "stdout"
         self.info = info
@@ -383,10 +381,4 @@ def _verify(path: Path, name: str) -> int:
     return int(round(frame.rotation / 90.0)) % 4 * 90
 
 
-def output_info(writer: VideoWriter) -> VideoInfo:
-    """The :class:`VideoInfo` the writer produces (its encoded size may include padding)."""
-    width, height = writer.size
-    return replace(writer.info, width=width, height=height, frames=writer.frames_written)
-
-
-__all__ = ["VideoWriter", "needs_even_size", "pad_to_even", "output_info"]
+__all__ = ["VideoWriter", "needs_even_size", "pad_to_even"]

@@ -1,43 +1,29 @@
 """The numpy-facing SUNet predictor: uint8 RGB frames in, corrected frames and flows out."""
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 
-from rsfix.inference import InferenceConfig, SUNetRunner, select_device, select_precision
+from rsfix.methods.base import Correction, correct_first_by_time_reversal
+from rsfix.methods.device import select_device
+from rsfix.methods.sunet.runner import InferenceConfig, SUNetRunner, select_precision
 from rsfix.model import SUNet
 from rsfix.model.checkpoint import WeightsInfo, load_sunet
-from rsfix.pipeline.types import Correction
-
-DEFAULT_WEIGHTS_NAME = "rsfix-sunet-synth.safetensors"
-WEIGHTS_ENV = "RSFIX_WEIGHTS"
-
-
-def shipped_file(name: str) -> Path | None:
-    """A file shipped with rsfix: ``rsfix/assets/NAME`` (installed), else ``weights/NAME`` of a source checkout."""
-    here = Path(__file__).resolve().parent
-    for candidate in (here / "assets" / name, here.parent / "weights" / name):
-        if candidate.is_file():
-            return candidate
-    return None
-
-
-def default_weights_path() -> Path | None:
-    """rsfix's shipped model: ``$RSFIX_WEIGHTS``, else :func:`shipped_file`, else None."""
-    env = os.environ.get(WEIGHTS_ENV)
-    return Path(env) if env else shipped_file(DEFAULT_WEIGHTS_NAME)
 
 
 def load_model(weights: str | Path | None = None, device: str | torch.device = "cpu") -> tuple[SUNet, WeightsInfo]:
-    """Load SUNet from an official ``.pth`` or rsfix ``.safetensors`` (None: the shipped model).
+    """Load SUNet from an official ``.pth`` or rsfix ``.safetensors`` (None: the shipped model,
+    :func:`rsfix.methods.registry.default_weights_path`).
 
     Raises FileNotFoundError when ``weights`` is None and no shipped model is found, and
     rsfix.model.checkpoint.CheckpointError for a bad file.
     """
+    from rsfix.methods.registry import WEIGHTS_ENV, default_weights_path
+
     path = Path(weights) if weights is not None else default_weights_path()
     if path is None:
         raise FileNotFoundError(f"no SUNet weights found: pass a weights file or set {WEIGHTS_ENV} (see weights/README.md)")
@@ -59,12 +45,16 @@ def _to_uint8(images: torch.Tensor) -> np.ndarray:
 
 
 class SUNetPredictor:
-    """Correct RS frame pairs with SUNet; implements :class:`rsfix.pipeline.types.Corrector`.
+    """Correct RS frame pairs with SUNet; implements :class:`rsfix.methods.base.Corrector`.
 
     Args:
         model: a loaded SUNet (see :func:`load_model`).
         device: "auto" (CUDA, then MPS, then CPU), "cpu", "cuda", "cuda:N", "mps", or a torch.device.
         precision: "auto" (fp16/bf16 on GPU, bf16 on CPUs with AMX, else fp32), "fp32", "bf16", "fp16".
+        weights: the file the model came from (reported by :meth:`describe`).
+
+    SUNet is trained for one target time (the later frame's first scanline), so a video's
+    frame 0 comes from the time-reversed pair (:func:`correct_first_by_time_reversal`).
 
     Example:
         >>> model, _ = load_model("weights/rsfix-sunet-synth.safetensors")  # doctest: +SKIP
@@ -74,8 +64,13 @@ class SUNetPredictor:
     """
 
     name = "sunet"
+    lookahead = 0
+    frame_dtype = np.uint8
 
-    def __init__(self, model: SUNet, device: str | torch.device = "auto", precision: str = "auto") -> None:
+    def __init__(self, model: SUNet, device: str | torch.device = "auto", precision: str = "auto",
+                 weights: str | None = None) -> None:
+        self.weights = weights
+        self.notes: list[str] = []  # remarks for the user (e.g. how these weights measured)
         dev = device if isinstance(device, torch.device) else select_device(device)
         self.config = InferenceConfig(device=dev, precision=select_precision(precision, dev))
         self.runner = SUNetRunner(model.to(dev).eval(), self.config)
@@ -87,6 +82,15 @@ class SUNetPredictor:
     @property
     def device(self) -> torch.device:
         return self.config.device
+
+    def describe(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"method": self.name, "weights": self.weights, "device": str(self.device),
+                               "precision": self.config.precision}
+        return {**out, "notes": list(self.notes)} if self.notes else out
+
+    def correct_first(self, first: np.ndarray, second: np.ndarray, want_flow: bool = False) -> Correction:
+        """A video's frame 0: the time-reversed pair's correction (see the class docstring)."""
+        return correct_first_by_time_reversal(self, first, second, want_flow)
 
     def correct(self, prev: np.ndarray, cur: np.ndarray) -> Correction:
         """One pair of HxWx3 uint8 RGB frames (top-to-bottom scan) -> the GS frame at ``cur``'s first scanline."""

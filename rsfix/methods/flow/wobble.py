@@ -1,6 +1,6 @@
 """The flow method's ``wobble`` motion model: a fitted camera-rotation trajectory with vibration.
 
-The constant-velocity model of :mod:`rsfix.flowmethod.timing` fails when the camera shakes
+The constant-velocity model of :mod:`rsfix.methods.flow.timing` fails when the camera shakes
 within a frame period (handheld or drone vibration, the "jello" of rolling-shutter video): two
 frames then show a wobble that no constant image velocity describes (docs/hybrid.md,
 "Headroom"). This module fits one camera-rotation trajectory to the pair instead,
@@ -57,7 +57,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from rsfix.flowmethod.timing import displacement_to_target
+from rsfix.methods.flow.timing import displacement_to_target
 
 FREQ_RANGE = (0.3, 4.6)  # cycles per frame period scanned for the vibration
 FREQ_STEP = 0.05  # coarse scan; the best is refined to FREQ_STEP / 5

@@ -1,21 +1,22 @@
-"""``--method hybrid`` as a :class:`rsfix.pipeline.types.Corrector`, plus loading its weights.
+"""``--method hybrid`` as a :class:`rsfix.methods.base.Corrector`, plus loading its weights.
 
-Each pair runs the flow method (:func:`rsfix.flowmethod.correct.flow_method_parts`, CPU,
-OpenCV) and then :func:`rsfix.hybrid.model.refine` on the whole frame.
+Each pair runs the flow method (:func:`rsfix.methods.flow.method.run_flow_method` with its
+intermediates, CPU, OpenCV) and then :func:`rsfix.methods.hybrid.model.refine` on the whole frame.
 """
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 import torch
 
-from rsfix.flowmethod.correct import FlowCorrector, FlowMethodConfig, FlowParts, flow_method_parts, make_dis
-from rsfix.hybrid.model import HybridInputs, HybridNet, refine
-from rsfix.pipeline.types import Correction
+from rsfix.methods.base import Correction
+from rsfix.methods.flow.method import FlowCorrector, FlowMethodConfig, FlowParts, make_dis, run_flow_method
+from rsfix.methods.hybrid.model import HybridInputs, HybridNet, refine
+from rsfix.methods.registry import HYBRID_MODEL
 
-MODEL_NAME = "rsfix-hybrid-unet"
+MODEL_NAME = HYBRID_MODEL  # the ``model`` metadata of its weights files
 
 
 def inputs_from_parts(prev: np.ndarray, cur: np.ndarray, parts: FlowParts, device: torch.device | str = "cpu") -> HybridInputs:
@@ -35,8 +36,15 @@ def inputs_from_parts(prev: np.ndarray, cur: np.ndarray, parts: FlowParts, devic
     )
 
 
+def flow_parts(prev: np.ndarray, cur: np.ndarray, cfg: FlowMethodConfig, dis: Any = None) -> FlowParts:
+    """The flow method's intermediates of one pair of HxWx3 uint8 RGB frames (the hybrid's input)."""
+    parts = run_flow_method(prev, cur, cfg, dis, keep_parts=True).parts
+    assert parts is not None
+    return parts
+
+
 def load_hybrid(path: str | Path, device: torch.device | str = "cpu") -> tuple[HybridNet, dict[str, str]]:
-    """HybridNet (fp32, eval mode) and the metadata of a ``.safetensors`` file written by rsfix.hybrid.train.
+    """HybridNet (fp32, eval mode) and the metadata of a ``.safetensors`` file written by rsfix.training.hybrid.
 
     Raises FileNotFoundError or ValueError (not a hybrid weights file) with a one-line message.
     """
@@ -68,11 +76,14 @@ class HybridCorrector:
     method's (the network's small warp corrections are not included)."""
 
     name = "hybrid"
+    lookahead = 0
+    frame_dtype = np.uint8
 
     def __init__(self, net: HybridNet, cfg: FlowMethodConfig = FlowMethodConfig(), device: torch.device | str = "cpu",
-                 autocast_bf16: bool = False) -> None:
+                 autocast_bf16: bool = False, weights: str | None = None) -> None:
         if cfg.target != "first" or cfg.target_frame != 1:
             raise ValueError("the hybrid network is trained for target='first' of the current frame only")
+        self.weights = weights
         self.net = net.eval()
         self.cfg = cfg
         self.device = torch.device(device)
@@ -80,10 +91,13 @@ class HybridCorrector:
         self._dis = make_dis(cfg.preset, cfg.patch_stride)
         self._flow = FlowCorrector(cfg)
 
+    def describe(self) -> dict[str, Any]:
+        return {"method": self.name, "weights": self.weights, "device": str(self.device)}
+
     @torch.inference_mode()
     def correct_pair(self, prev: np.ndarray, cur: np.ndarray, want_flow: bool = False) -> Correction:
         """One pair of HxWx3 uint8 RGB top-to-bottom frames -> Correction (uint8 RGB image)."""
-        parts = flow_method_parts(prev, cur, self.cfg, self._dis)
+        parts = flow_parts(prev, cur, self.cfg, self._dis)
         out = refine(self.net, inputs_from_parts(prev, cur, parts, self.device), self.autocast_bf16)[0]
         image = (out.clamp(0, 1) * 255.0 + 0.5).to(torch.uint8).permute(1, 2, 0).cpu().numpy()
         if not want_flow:
@@ -102,13 +116,4 @@ class HybridCorrector:
         return self._flow.correct_first(first, second, want_flow)
 
 
-def predict_float(net: HybridNet, prev: np.ndarray, cur: np.ndarray, cfg: FlowMethodConfig = FlowMethodConfig(),
-                  dis: object | None = None) -> np.ndarray:
-    """HxWx3 float32 RGB [0, 1] hybrid image of one uint8 pair (for evaluation, no 8-bit rounding)."""
-    parts = flow_method_parts(prev, cur, cfg, dis)  # type: ignore[arg-type]
-    with torch.inference_mode():
-        out = refine(net, inputs_from_parts(prev, cur, parts))[0]
-    return out.clamp(0, 1).permute(1, 2, 0).numpy().astype(np.float32)
-
-
-__all__ = ["HybridCorrector", "inputs_from_parts", "load_hybrid", "predict_float", "MODEL_NAME"]
+__all__ = ["HybridCorrector", "flow_parts", "inputs_from_parts", "load_hybrid", "MODEL_NAME"]

@@ -26,9 +26,9 @@ from typing import Sequence
 import cv2
 import numpy as np
 
-from rsfix.flowmethod.timing import check_readout, displacement_to_target, target_time
-from rsfix.flowmethod.wobble import fit_wobble, wobble_extra
-from rsfix.pipeline.types import Correction
+from rsfix.methods.base import Correction
+from rsfix.methods.flow.timing import check_readout, displacement_to_target, target_time
+from rsfix.methods.flow.wobble import fit_wobble, wobble_extra
 
 PRESETS = {
     "ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST,
@@ -63,7 +63,7 @@ class FlowMethodConfig:
         motion: ``constant`` (each pixel at constant image velocity between its two
             captures) or ``wobble``: a camera-rotation trajectory with one vibration
             frequency, fitted to the pair, corrects the constant-velocity displacements
-            (:mod:`rsfix.flowmethod.wobble`; 4-6x slower end to end at 640x480).
+            (:mod:`rsfix.methods.flow.wobble`; 4-6x slower end to end at 640x480).
         focal_px: focal length in pixels for ``wobble`` (None: the frame width).
     """
 
@@ -290,66 +290,7 @@ def motion_extra(
     return [_resize_flow(e, (w, h)) for e in model]
 
 
-def _correct(
-    prev: np.ndarray,
-    cur: np.ndarray,
-    cfg: FlowMethodConfig,
-    dis: cv2.DISOpticalFlow | None,
-    timings: Timings | None,
-    want_flow: bool,
-) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
-    """Correct one pair.
-
-    The geometry (displacements, their inversion, consistency and weights) is computed on a
-    grid ``WORK_SCALE`` times coarser than the frames, which is 4x cheaper and loses little:
-    DIS itself estimates flow on a coarser grid and RS displacements are smooth. Only the
-    colour warps and the blend run at full resolution.
-
-    Args:
-        prev, cur: HxWx3 uint8 RGB RS frames (earlier, later), top-to-bottom scan.
-        cfg: method knobs.
-        dis: a reusable estimator from :func:`make_dis` (made from ``cfg`` if None; when
-            given, it overrides ``cfg.preset`` and ``cfg.patch_stride``).
-        timings: filled with per-stage milliseconds when given.
-        want_flow: also return the full-resolution undistortion flows (else None, None).
-
-    Returns:
-        image HxWx3 uint8 RGB at the target time, and the undistortion flows of prev and cur
-        (HxWx2 float32, pixel p goes to p + flow(p) in the result; None unless want_flow).
-    """
-    _check_frames(prev, cur)
-    h, w = cur.shape[:2]
-    gamma = check_readout(cfg.readout)
-    tau = target_time(cfg.target, gamma, cfg.target_frame)
-    if gamma == 0.0:
-        # Global shutter: each frame already is the frame at its own time; nothing moves.
-        image = (cur if cfg.target_frame == 1 else prev).copy()
-        if not want_flow:
-            return image, None, None
-        return image, np.zeros((h, w, 2), np.float32), np.zeros((h, w, 2), np.float32)
-    dis = make_dis(cfg.preset, cfg.patch_stride) if dis is None else dis
-    t0 = time.perf_counter()
-    g0, g1 = _gray_pair(prev, cur)
-    f01, f10 = _dis_flow(dis, g0, g1), _dis_flow(dis, g1, g0)
-    t_flow = time.perf_counter()
-    extra = motion_extra(cfg, f01, f10, (g0, g1), gamma, tau)
-    t1 = time.perf_counter()
-    warped, weight, holes, _ = _warp(prev, cur, f01, f10, gamma, tau, cfg.consistency_px, extra)
-    t2 = time.perf_counter()
-    image, _, _ = _fuse(warped, weight, holes)
-    t3 = time.perf_counter()
-    if timings is not None:
-        timings.flow_ms, timings.motion_ms = (t_flow - t0) * 1e3, (t1 - t_flow) * 1e3
-        timings.warp_ms, timings.fuse_ms = (t2 - t1) * 1e3, (t3 - t2) * 1e3
-    if not want_flow:
-        return image, None, None
-    flows = [displacement_to_target(f01, 0, gamma, tau), displacement_to_target(f10, 1, gamma, tau)]
-    if extra is not None:
-        flows = [f + e for f, e in zip(flows, extra)]
-    return image, flows[0], flows[1]
-
-
-def _warp(
+def warp_frames(
     prev: np.ndarray, cur: np.ndarray, f01: np.ndarray, f10: np.ndarray, gamma: float, tau: float, consistency_px: float,
     extra: Sequence[np.ndarray] | None = None,
 ) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray, list[np.ndarray]]:
@@ -360,7 +301,7 @@ def _warp(
         gamma, tau: readout fraction and target time (frame periods).
         consistency_px: forward-backward threshold in pixels.
         extra: per frame an HxWx2 float32 forward displacement (full-resolution pixels) added
-            to the constant-velocity model's, or None (see :func:`flow_method_parts`).
+            to the constant-velocity model's (the motion model's correction), or None.
 
     Returns:
         per frame the HxWx4 uint8 RGBA warped frame, the hxw float32 fusion weights and the
@@ -382,7 +323,7 @@ def _warp(
     return warped, weight, holes, coords
 
 
-def _fuse(warped: list[np.ndarray], weight: list[np.ndarray], holes: np.ndarray) -> tuple[np.ndarray, list[np.ndarray], np.ndarray]:
+def fuse_frames(warped: list[np.ndarray], weight: list[np.ndarray], holes: np.ndarray) -> tuple[np.ndarray, list[np.ndarray], np.ndarray]:
     """Blend the two HxWx4 uint8 warped frames and inpaint the holes (step 4).
 
     Returns the HxWx3 uint8 RGB image, the two HxW float32 full-resolution weights and the
@@ -402,10 +343,10 @@ def _fuse(warped: list[np.ndarray], weight: list[np.ndarray], holes: np.ndarray)
 
 @dataclass
 class FlowParts:
-    """The flow method's intermediate products for one pair (what ``rsfix.hybrid`` refines).
+    """The flow method's intermediate products for one pair (what ``rsfix.methods.hybrid`` refines).
 
     Attributes:
-        image: HxWx3 float32 RGB [0, 1], exactly :func:`correct_pair_flow_float`'s result.
+        image: HxWx3 float32 RGB [0, 1], exactly the uint8 result times 1/255.
         warped: per frame (prev, cur), HxWx3 float32 RGB [0, 1] backward-warped to the target time.
         weights: per frame, HxW float32 fusion weights (>= 0; the blend is w0 a + w1 b / (w0 + w1)).
         coords: per frame, HxWx2 float32 absolute source coordinates (x, y) in that RS frame of
@@ -423,80 +364,122 @@ class FlowParts:
     flow_cur: np.ndarray
 
 
-def flow_method_parts(
-    prev: np.ndarray, cur: np.ndarray, cfg: FlowMethodConfig = FlowMethodConfig(), dis: cv2.DISOpticalFlow | None = None,
-    extra: Sequence[np.ndarray] | None = None,
-) -> FlowParts:
-    """Run the flow method on one pair (HxWx3 uint8 RGB, top-to-bottom) and keep its intermediates.
+@dataclass
+class FlowResult:
+    """One pair corrected by :func:`run_flow_method`.
 
-    Without ``extra`` the image is bit-identical to :func:`correct_pair_flow_float` with the
-    same ``cfg``. ``extra`` (per frame, prev then cur, an HxWx2 float32 displacement in
-    pixels) is added to each frame's constant-velocity undistortion flow before the warp:
-    the hook for corrections of the motion model (``scripts/oracle_row_correction.py``
-    measures what exact ones would gain). The returned flows include it; at readout 0
-    (nothing moves) it is ignored.
+    Attributes:
+        image: HxWx3 uint8 RGB at the target time.
+        flow_prev, flow_cur: HxWx2 float32 undistortion flows of prev and cur (pixel p goes
+            to p + flow(p) in ``image``), or None unless asked for.
+        parts: the intermediates (:class:`FlowParts`), or None unless asked for.
+    """
+
+    image: np.ndarray
+    flow_prev: np.ndarray | None = None
+    flow_cur: np.ndarray | None = None
+    parts: FlowParts | None = None
+
+
+def estimate_flows(prev: np.ndarray, cur: np.ndarray, dis: cv2.DISOpticalFlow) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """Step 1: DIS flows both ways between two HxWx3 uint8 RGB frames.
+
+    Returns F01 (prev -> cur) and F10 (cur -> prev), each HxWx2 float32 (x, y) in pixels, and
+    the two HxW uint8 single-channel images DIS saw (see :func:`_gray_pair`).
+    """
+    g0, g1 = _gray_pair(prev, cur)
+    return _dis_flow(dis, g0, g1), _dis_flow(dis, g1, g0), (g0, g1)
+
+
+def undistortion_flows(f01: np.ndarray, f10: np.ndarray, gamma: float, tau: float,
+                       extra: Sequence[np.ndarray] | None) -> tuple[np.ndarray, np.ndarray]:
+    """The HxWx2 float32 undistortion flows of prev and cur: constant velocity plus ``extra``."""
+    flows = [displacement_to_target(f01, 0, gamma, tau), displacement_to_target(f10, 1, gamma, tau)]
+    if extra is not None:
+        flows = [f + e for f, e in zip(flows, extra)]
+    return flows[0], flows[1]
+
+
+def run_flow_method(
+    prev: np.ndarray,
+    cur: np.ndarray,
+    cfg: FlowMethodConfig = FlowMethodConfig(),
+    dis: cv2.DISOpticalFlow | None = None,
+    *,
+    want_flow: bool = True,
+    keep_parts: bool = False,
+    timings: Timings | None = None,
+) -> FlowResult:
+    """Correct one RS pair with the flow method: the one pipeline of the module docstring.
+
+    The geometry (displacements, their inversion, consistency and weights) is computed on a
+    grid ``WORK_SCALE`` times coarser than the frames, which is 4x cheaper and loses little:
+    DIS itself estimates flow on a coarser grid and RS displacements are smooth. Only the
+    colour warps and the blend run at full resolution.
+
+    Args:
+        prev, cur: HxWx3 uint8 RGB RS frames (earlier, later), top-to-bottom scan.
+        cfg: method knobs.
+        dis: a reusable estimator from :func:`make_dis` (made from ``cfg`` if None; when
+            given, it overrides ``cfg.preset`` and ``cfg.patch_stride``).
+        want_flow: also return the full-resolution undistortion flows.
+        keep_parts: also return the intermediates (:class:`FlowParts`; implies the flows).
+        timings: filled with per-stage milliseconds when given.
+
+    Raises ValueError (one line) for frames that are not HxWx3 uint8 of one size >= 8x8.
     """
     _check_frames(prev, cur)
     h, w = cur.shape[:2]
     gamma = check_readout(cfg.readout)
     tau = target_time(cfg.target, gamma, cfg.target_frame)
-    to_float = np.float32(1.0 / 255.0)
+    want_flow = want_flow or keep_parts
     if gamma == 0.0:
-        image = (cur if cfg.target_frame == 1 else prev).astype(np.float32) * to_float
-        grid = _grid(h, w)
-        zeros = np.zeros((h, w, 2), np.float32)
-        one = np.ones((h, w), np.float32)
-        wts = [one * (cfg.target_frame == 0), one * (cfg.target_frame == 1)]
-        return FlowParts(image, [f.astype(np.float32) * to_float for f in (prev, cur)], wts, [grid, grid.copy()],
-                         np.zeros((h, w), bool), zeros, zeros.copy())
-    if extra is not None and (len(extra) != 2 or any(np.shape(e) != (h, w, 2) for e in extra)):
-        raise ValueError(f"extra must be two {h}x{w}x2 displacements (prev, cur), got {[np.shape(e) for e in extra]}")
+        # Global shutter: each frame already is the frame at its own time; nothing moves.
+        return _global_shutter(prev, cur, cfg.target_frame, want_flow, keep_parts)
     dis = make_dis(cfg.preset, cfg.patch_stride) if dis is None else dis
-    g0, g1 = _gray_pair(prev, cur)
-    f01, f10 = _dis_flow(dis, g0, g1), _dis_flow(dis, g1, g0)
-    model = motion_extra(cfg, f01, f10, (g0, g1), gamma, tau)
-    if model is not None:
-        extra = model if extra is None else [e + m for e, m in zip(extra, model)]
-    warped, weight, holes, coords = _warp(prev, cur, f01, f10, gamma, tau, cfg.consistency_px, extra)
-    image, weights, holes = _fuse(warped, weight, holes)
-    flows = [displacement_to_target(f01, 0, gamma, tau), displacement_to_target(f10, 1, gamma, tau)]
-    if extra is not None:
-        flows = [f + e for f, e in zip(flows, extra)]
-    return FlowParts(
-        image=image.astype(np.float32) * to_float,
-        warped=[x[..., :3].astype(np.float32) * to_float for x in warped],
-        weights=weights,
-        coords=coords,
-        holes=holes.astype(bool),
-        flow_prev=flows[0],
-        flow_cur=flows[1],
-    )
+    t0 = time.perf_counter()
+    f01, f10, grey = estimate_flows(prev, cur, dis)
+    t_flow = time.perf_counter()
+    extra = motion_extra(cfg, f01, f10, grey, gamma, tau)
+    t1 = time.perf_counter()
+    warped, weight, holes, coords = warp_frames(prev, cur, f01, f10, gamma, tau, cfg.consistency_px, extra)
+    t2 = time.perf_counter()
+    image, weights, holes = fuse_frames(warped, weight, holes)
+    t3 = time.perf_counter()
+    if timings is not None:
+        timings.flow_ms, timings.motion_ms = (t_flow - t0) * 1e3, (t1 - t_flow) * 1e3
+        timings.warp_ms, timings.fuse_ms = (t2 - t1) * 1e3, (t3 - t2) * 1e3
+    if not want_flow:
+        return FlowResult(image)
+    flow_prev, flow_cur = undistortion_flows(f01, f10, gamma, tau, extra)
+    parts = None
+    if keep_parts:
+        parts = FlowParts(
+            image=_to_float(image), warped=[_to_float(x[..., :3]) for x in warped], weights=weights, coords=coords,
+            holes=holes.astype(bool), flow_prev=flow_prev, flow_cur=flow_cur,
+        )
+    return FlowResult(image, flow_prev, flow_cur, parts)
 
 
-def correct_pair_flow_float(
-    prev: np.ndarray,
-    cur: np.ndarray,
-    cfg: FlowMethodConfig = FlowMethodConfig(),
-    dis: cv2.DISOpticalFlow | None = None,
-    timings: Timings | None = None,
-    want_flow: bool = True,
-) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
-    """Correct one RS pair and return the image as float (for evaluation).
+def _to_float(image: np.ndarray) -> np.ndarray:
+    """HxWxC uint8 -> float32 in [0, 1] (times 1/255, the one conversion everything uses)."""
+    return image.astype(np.float32) * np.float32(1.0 / 255.0)
 
-    Args:
-        prev, cur: HxWx3 uint8 RGB RS frames (earlier, later), top-to-bottom scan.
-        cfg: method knobs.
-        dis: a reusable estimator from :func:`make_dis` (made from ``cfg`` if None).
-        timings: filled with per-stage milliseconds when given.
-        want_flow: also return the undistortion flows.
 
-    Returns:
-        image HxWx3 float32 RGB in [0, 1] at the target time (the uint8 result of
-        :func:`correct_pair_flow` divided by 255), flow_prev and flow_cur (HxWx2 float32
-        undistortion flows, or None unless ``want_flow``).
-    """
-    image, flow_prev, flow_cur = _correct(prev, cur, cfg, dis, timings, want_flow)
-    return image.astype(np.float32) * np.float32(1.0 / 255.0), flow_prev, flow_cur
+def _global_shutter(prev: np.ndarray, cur: np.ndarray, target_frame: int, want_flow: bool, keep_parts: bool) -> FlowResult:
+    """Readout 0: the target frame as it is, zero flows, and parts that say so."""
+    h, w = cur.shape[:2]
+    image = (cur if target_frame == 1 else prev).copy()
+    if not want_flow:
+        return FlowResult(image)
+    zeros = np.zeros((h, w, 2), np.float32)
+    parts = None
+    if keep_parts:
+        grid = _grid(h, w)
+        one = np.ones((h, w), np.float32)
+        parts = FlowParts(_to_float(image), [_to_float(f) for f in (prev, cur)], [one * (target_frame == 0), one * (target_frame == 1)],
+                          [grid, grid.copy()], np.zeros((h, w), bool), zeros, zeros.copy())
+    return FlowResult(image, zeros, zeros.copy(), parts)
 
 
 def correct_pair_flow(
@@ -510,20 +493,28 @@ def correct_pair_flow(
 
     The flows (HxWx2 float32 undistortion flows of prev and cur) are None unless ``want_flow``.
     """
-    image, flow_prev, flow_cur = _correct(prev, cur, cfg, dis, None, want_flow)
-    return Correction(image=image, flow_prev=flow_prev, flow_cur=flow_cur)
+    r = run_flow_method(prev, cur, cfg, dis, want_flow=want_flow)
+    return Correction(image=r.image, flow_prev=r.flow_prev, flow_cur=r.flow_cur)
 
 
 class FlowCorrector:
-    """The flow method as a :class:`rsfix.pipeline.types.Corrector` (one DIS estimator reused).
+    """The flow method as a :class:`rsfix.methods.base.Corrector` (one DIS estimator reused).
 
-    ``name`` is ``cfg.method_name``: "flow", or "wobble" with that motion model.
+    ``name`` is ``cfg.method_name``: "flow", or "wobble" with that motion model. It runs on
+    the CPU (OpenCV).
     """
+
+    lookahead = 0
+    frame_dtype = np.uint8
+    device = "cpu"
 
     def __init__(self, cfg: FlowMethodConfig = FlowMethodConfig()) -> None:
         self.cfg = cfg
         self.name = cfg.method_name
         self._dis = make_dis(cfg.preset, cfg.patch_stride)
+
+    def describe(self) -> dict[str, object]:
+        return {"method": self.name, "readout": self.cfg.readout, "target": self.cfg.target, "device": self.device}
 
     def correct_batch(self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray], want_flow: bool = False) -> list[Correction]:
         """Correct N pairs of HxWx3 uint8 RGB top-to-bottom frames; flows only if ``want_flow``."""

@@ -15,6 +15,7 @@ from pathlib import Path
 import torch
 import torch.nn.functional as F
 
+from rsfix.model.blocks import LEAKY_SLOPE
 from rsfix.model.fused import fuse_for_inference, fusion_available
 from rsfix.model.subpixel import subpixel_for_inference
 from rsfix.model.sunet import REFERENCE_OPS, SUNet, SUNetOps, SUNetOutput
@@ -28,7 +29,8 @@ def fast_ops(dtype: torch.dtype) -> SUNetOps:
     """The optimised path's operations for a network running in ``dtype``: banded cost volume,
     tiled forward splat with its tile products in bfloat16 when the network is (AMX), else float32."""
     matmul = torch.bfloat16 if dtype == torch.bfloat16 else torch.float32
-    return SUNetOps(cost_pair=cost_pair_fast, splat=partial(forward_splat_tiled, matmul_dtype=matmul))
+    return SUNetOps(cost_pair=partial(cost_pair_fast, negative_slope=LEAKY_SLOPE),
+                    splat=partial(forward_splat_tiled, matmul_dtype=matmul))
 
 
 @dataclass(frozen=True)
@@ -36,7 +38,7 @@ class InferenceConfig:
     """How :class:`SUNetRunner` executes the network.
 
     Attributes:
-        device: where the network runs (see :func:`select_device`).
+        device: where the network runs (see :func:`rsfix.methods.device.select_device`).
         precision: "fp32", "bf16" or "fp16" (see :func:`select_precision`).
         channels_last: keep activations NHWC (what oneDNN/AMX and tensor cores prefer).
         compile: wrap the network in ``torch.compile`` (slow first call; see docs).
@@ -46,38 +48,6 @@ class InferenceConfig:
     precision: str
     channels_last: bool = True
     compile: bool = False
-
-
-def select_device(name: str = "auto") -> torch.device:
-    """"auto" (CUDA > MPS > CPU), "cpu", "cuda", "cuda:N" or "mps" -> torch.device.
-
-    Raises ValueError with a one-line message for a device this machine lacks.
-    """
-    name = name.strip().lower()
-    if name == "auto":
-        if torch.cuda.is_available():
-            return torch.device("cuda")
-        if torch.backends.mps.is_available():
-            return torch.device("mps")
-        return torch.device("cpu")
-    try:
-        dev = torch.device(name)
-    except RuntimeError as err:
-        raise ValueError(f"unknown device {name!r}: use auto, cpu, cuda, cuda:N or mps") from err
-    if dev.type == "cpu":
-        return dev
-    if dev.type == "cuda":
-        if not torch.cuda.is_available():
-            raise ValueError(f"device {name!r} requested but CUDA is not available (this PyTorch build or machine has no usable NVIDIA GPU); use --device cpu")
-        count = torch.cuda.device_count()
-        if dev.index is not None and dev.index >= count:
-            raise ValueError(f"device {name!r} does not exist: this machine has {count} CUDA device(s), cuda:0..cuda:{count - 1}")
-        return dev
-    if dev.type == "mps":
-        if not torch.backends.mps.is_available():
-            raise ValueError(f"device {name!r} requested but MPS (Apple GPU) is not available; use --device cpu")
-        return dev
-    raise ValueError(f"unsupported device {name!r}: use auto, cpu, cuda, cuda:N or mps")
 
 
 def cpu_has_amx_bf16(cpuinfo: Path = Path("/proc/cpuinfo")) -> bool:

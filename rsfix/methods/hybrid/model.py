@@ -1,6 +1,6 @@
 """The refinement network of ``--method hybrid`` and the differentiable step that applies it.
 
-The flow method (:mod:`rsfix.flowmethod.correct`) warps both RS frames to the target time
+The flow method (:mod:`rsfix.methods.flow.method`) warps both RS frames to the target time
 with a constant-velocity model and blends them. :class:`HybridNet` looks at its products
 and predicts, per target pixel, (a) a small correction of each frame's backward warp (the
 constant-velocity model cannot follow rotation jitter within a frame), (b) a change of the

@@ -1,0 +1,67 @@
+"""What the correction commands print: progress bars, one line per input, the ``--json`` summary."""
+from __future__ import annotations
+
+import json
+import sys
+from typing import TYPE_CHECKING, Any
+
+import typer
+
+if TYPE_CHECKING:
+    from rsfix.pipeline.job import Job, JobStats
+
+
+def progress_bar(enabled: bool) -> Any:
+    """A factory ``(total_frames, label) -> tqdm`` on stderr, hidden unless ``enabled``."""
+    def make(total: int | None, label: str) -> Any:
+        from tqdm import tqdm
+
+        return tqdm(total=total, unit="frame", desc=label, disable=not enabled, file=sys.stderr, dynamic_ncols=True)
+
+    return make
+
+
+def job_summary(job: "Job", stats: "JobStats", desc: dict[str, Any], batch_size: int) -> dict[str, Any]:
+    """The summary of one corrected input (its ``--json`` object)."""
+    t = stats.times
+    notes = list(desc.get("notes", [])) + stats.notes
+    return {
+        "input": job.src, "output": job.dst, "status": "ok", "frames": stats.frames, "seconds": round(t.wall, 3),
+        "fps": round(stats.fps, 3), "batch_size": batch_size, **{k: v for k, v in desc.items() if k != "notes"},
+        "busy_seconds": {"decode": round(t.decode, 3), "compute": round(t.compute, 3), "encode": round(t.encode, 3)},
+        "flow_scale_px": stats.flow_scale, "notes": notes,
+    }
+
+
+def failed(job: "Job", message: str) -> dict[str, Any]:
+    """Print the one ``rsfix: error:`` line of a failed input; return its summary."""
+    typer.echo(f"rsfix: error: {message}", err=True)
+    return {"input": job.src, "output": job.dst, "status": "failed", "error": message}
+
+
+def skipped(job: "Job") -> dict[str, Any]:
+    return {"input": job.src, "output": job.dst, "status": "skipped", "reason": job.skip}
+
+
+def report(summaries: list[dict[str, Any]], *, as_json: bool, quiet: bool, stdout_has_video: bool, single: bool) -> None:
+    """Print the JSON summary (every input with its status) or one line per finished input.
+
+    Failures were already printed, one ``rsfix: error:`` line each, as they happened.
+    """
+    if as_json:
+        text = json.dumps(summaries[0] if single and len(summaries) == 1 else summaries, indent=2)
+        typer.echo(text, err=stdout_has_video)
+        return
+    if quiet:
+        return
+    for m in summaries:
+        if m["status"] == "skipped":
+            typer.echo(f"{m['input']}: skipped ({m['reason']})", err=True)
+        if m["status"] != "ok":
+            continue
+        typer.echo(
+            f"{m['input']} -> {m['output']}: {m['frames']} frames in {m['seconds']:.1f} s "
+            f"({m['fps']:.2f} frames/s, {m['method']})", err=True,
+        )
+        for note in m["notes"]:
+            typer.echo(f"  note: {note}", err=True)
