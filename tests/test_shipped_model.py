@@ -52,3 +52,10 @@ def test_auto_follows_the_model_card_and_sunet_says_when_flow_is_better(shipped:
     worse = shipped["auto_method"] != "sunet"
     assert any("measured below the flow method" in n for n in out["notes"]) == worse
     assert np.isfinite(out["fps"])
+
+
+def test_weights_info_says_what_auto_really_runs(shipped: dict[str, str]) -> None:
+    r = runner.invoke(app, ["weights", "info", str(SHIPPED)])
+    assert r.exit_code == 0, r.output
+    expected = "sunet" if shipped["auto_method"] == "sunet" else "wobble"
+    assert f"rsfix correct --method auto runs {expected}" in r.stdout

@@ -53,7 +53,7 @@ def read_all(source: object, **kwargs: object) -> list[np.ndarray]:
 
 def copy_video(src: Path | io.BytesIO, dst: object, **kwargs: object) -> VideoWriter:
     """Decode ``src`` and re-encode every frame (audio copied) into ``dst``."""
-    with VideoReader(src) as reader, VideoWriter(dst, reader.info, audio_from=reader, **kwargs) as writer:  # type: ignore[arg-type]
+    with VideoReader(src) as reader, VideoWriter(dst, reader.info, streams_from=reader, **kwargs) as writer:  # type: ignore[arg-type]
         for frame in reader:
             writer.write(frame)
     return writer
@@ -174,7 +174,7 @@ def test_write_to_stream_and_decode_back(clips: dict[str, Path], fmt: str | None
 def test_stdin_to_stdout_pipeline(clips: dict[str, Path]) -> None:
     code = (
         "from rsfix.video import VideoReader, VideoWriter\n"
-        "with VideoReader('-') as r, VideoWriter('-', r.info, audio_from=r) as w:\n"
+        "with VideoReader('-') as r, VideoWriter('-', r.info, streams_from=r) as w:\n"
         "    for f in r: w.write(f)\n"
     )
     env = {**os.environ, "PYTHONPATH": str(REPO)}

@@ -72,6 +72,21 @@ def info(
         typer.echo(f"dropped:     {len(winfo.dropped)} tensors of modules the forward pass never uses")
     for k, v in sorted(winfo.metadata.items()):
         typer.echo(f"{k + ':':<13}{v}")
+    typer.echo(f"{'auto:':<13}{_auto_with(path)}")
+
+
+def _auto_with(path: Path) -> str:
+    """What ``rsfix correct --method auto`` does with this file, and without any (the metadata's
+    ``auto_method`` and ``note`` were written when the file was made and may be older)."""
+    from rsfix.methods.registry import MethodOptions, default_weights_path, resolve
+
+    given, _ = resolve("auto", MethodOptions(weights=path))
+    shipped = default_weights_path()
+    is_shipped = shipped is not None and shipped.resolve() == path.resolve()
+    without, _ = resolve("auto", MethodOptions())
+    if is_shipped:
+        return f"rsfix correct --method auto runs {without} (this is the shipped file; --weights {path.name} runs {given})"
+    return f"rsfix correct --method auto --weights {path.name} runs {given}; without --weights it runs {without}"
 
 
 def register(app: typer.Typer) -> None:

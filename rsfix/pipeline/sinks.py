@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from rsfix.video import STDIO, ImageFolderWriter, TruncatedVideoError, VideoWriter
+from rsfix.video import STDIO, ImageFolderWriter, TruncatedVideoError, VideoReader, VideoWriter
 
 _PATTERN = re.compile(r"%0?(\d*)d")
 DEFAULT_PATTERN = "%06d.png"
@@ -20,10 +20,10 @@ DEFAULT_PATTERN = "%06d.png"
 class Encoding:
     """Encoder settings of a video output (see :class:`rsfix.video.VideoWriter`)."""
 
-    codec: str = "libx264"
+    codec: str = "auto"
     crf: int = 18
     preset: str = "medium"
-    pix_fmt: str = "yuv420p"
+    pix_fmt: str = "auto"
 
 
 def has_frame_pattern(name: str) -> bool:
@@ -68,15 +68,15 @@ class FolderSink:
 def open_sink(reader: Any, kind: str, dst: str, *, pattern: str | None = None, encoding: Encoding = Encoding(),
               overwrite: bool = False) -> VideoWriter | FolderSink:
     """The sink of one output: ``kind`` ``images`` (folder ``dst``, frames named by ``pattern`` or
-    the reader's own names), ``video`` (file ``dst``) or ``stdout`` (Matroska). Video outputs copy
-    the reader's audio. Raises :class:`rsfix.video.VideoError`."""
+    the reader's own names), ``video`` (file ``dst``) or ``stdout`` (Matroska). Video outputs keep
+    a video reader's frame times, tags and other tracks. Raises :class:`rsfix.video.VideoError`."""
     if kind == "images":
         names = None if pattern else list(getattr(reader, "names", None) or []) or None
         return FolderSink(ImageFolderWriter(dst, overwrite=overwrite), names, pattern or DEFAULT_PATTERN)
     target: Any = sys.stdout.buffer if kind == "stdout" or dst == STDIO else dst
     return VideoWriter(
         target, reader.info, codec=encoding.codec, crf=encoding.crf, preset=encoding.preset, pix_fmt=encoding.pix_fmt,
-        audio_from=reader if getattr(reader, "audio", None) is not None else None,
+        streams_from=reader if isinstance(reader, VideoReader) else None,
         container_format="matroska" if target is sys.stdout.buffer else None,
     )
 

@@ -3,9 +3,11 @@
 - :func:`open_source` picks the reader: a folder -> :class:`ImageFolderReader`, ``'-'``
   -> :class:`VideoReader` on stdin, a file -> :class:`VideoReader`.
 - :class:`VideoReader` yields frames in sensor orientation (no auto-rotation) and queues
-  the input's audio packets for a :class:`VideoWriter` built with ``audio_from=reader``.
-- :class:`VideoWriter` writes atomically (temporary file + rename), at the exact input
-  frame rate, with the rotation stored back as metadata.
+  the input's frame times and other tracks for a :class:`VideoWriter` built with
+  ``streams_from=reader``.
+- :class:`VideoWriter` writes atomically (temporary file + rename), with the input's frame
+  times (variable frame rates kept), every audio/subtitle/data track, the container's tags,
+  rotation, sample aspect ratio, colour tags and bit depth.
 - :func:`prefetch` and :class:`BackgroundWriter` overlap decoding/encoding with compute.
 
 Every user-caused problem raises :class:`VideoError` with a one-line message.

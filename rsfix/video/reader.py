@@ -5,10 +5,15 @@ frames (the PyAV equivalent of ffmpeg ``-noautorotate``), which is what rolling-
 correction needs because the shutter sweeps the sensor rows, not the displayed rows. The
 rotation is reported in :attr:`VideoInfo.rotation` so the writer can store it back.
 
-Audio is never decoded here: the reader demuxes the audio stream alongside the video and
-queues its *packets* (compressed, a few kB per second) in an :class:`AudioFeed`, which a
-:class:`rsfix.video.writer.VideoWriter` built with ``audio_from=reader`` drains as it
-writes. This works for stdin too, where the input cannot be opened a second time.
+Audio, subtitles and data tracks are never decoded here: the reader demuxes them alongside
+the video and queues their *packets* (compressed, a few kB per second) in a
+:class:`PacketFeed`, which a :class:`rsfix.video.writer.VideoWriter` built with
+``streams_from=reader`` drains as it writes (``-map 0``: every track is kept). This works for
+stdin too, where the input cannot be opened a second time.
+
+Timing: every decoded frame's presentation timestamp is queued in a :class:`FrameClock`, so
+the writer gives output frame i exactly input frame i's time: a variable-frame-rate phone clip
+keeps its timing, and its audio stays in sync.
 """
 from __future__ import annotations
 
@@ -63,7 +68,10 @@ class VideoInfo:
     ``-display_rotation`` and of PyAV's ``VideoFrame.rotation``; a portrait phone clip
     tagged with the legacy ``rotate=90`` reads 270. ``codec`` is the video codec name,
     ``duration`` seconds (``None`` if unknown), ``audio_codec`` the audio codec name or
-    ``None``.
+    ``None``. ``sample_aspect_ratio`` is the pixel shape (``Fraction(4, 3)`` for an
+    anamorphic clip; None when square or unknown); ``pix_fmt`` the decoded pixel format
+    (``yuv420p10le`` for 10-bit) and ``bit_depth`` its bits per component; ``color`` the
+    stream's colour tags (:class:`ColorTags`).
     """
 
     width: int
@@ -75,6 +83,31 @@ class VideoInfo:
     codec: str = "rawvideo"
     duration: float | None = None
     audio_codec: str | None = None
+    sample_aspect_ratio: Fraction | None = None
+    pix_fmt: str | None = None
+    bit_depth: int = 8
+    color: "ColorTags | None" = None
+
+
+@dataclass(frozen=True)
+class ColorTags:
+    """A video stream's colour description, as FFmpeg's enum values (0 or 2: unspecified).
+
+    ``primaries`` (1 BT.709, 9 BT.2020, ...), ``transfer`` (1 BT.709, 16 PQ, 18 HLG, ...),
+    ``matrix`` (1 BT.709, 5/6 BT.601, 9/10 BT.2020), ``full_range`` (JPEG range, else
+    limited/"TV"). RGB frames are made with ``matrix`` and written back with it, so a clip's
+    colours survive the round trip; ``primaries`` and ``transfer`` are passed through as tags
+    (the pixel values are not transformed, so HDR stays HDR).
+    """
+
+    primaries: int = 2
+    transfer: int = 2
+    matrix: int = 2
+    full_range: bool = False
+
+    @property
+    def specified(self) -> bool:
+        return any(v not in (0, 2) for v in (self.primaries, self.transfer, self.matrix))
 
 
 Source = str | Path | BinaryIO
@@ -178,17 +211,37 @@ def _info_from(container: "av.container.InputContainer", rotation: int) -> Video
     if frames is None and duration:
         frames = round(duration * fps)
     audio = container.streams.audio
+    cc = stream.codec_context
+    sar = stream.sample_aspect_ratio or cc.sample_aspect_ratio
+    sar = Fraction(sar) if sar and Fraction(sar) not in (0, 1) else None
     return VideoInfo(
-        width=stream.codec_context.width,
-        height=stream.codec_context.height,
+        width=cc.width,
+        height=cc.height,
         fps=fps,
         frames=frames,
         rotation=rotation,
         has_audio=bool(audio),
-        codec=stream.codec_context.name,
+        codec=cc.name,
         duration=duration,
         audio_codec=audio[0].codec_context.name if audio else None,
+        sample_aspect_ratio=sar,
+        pix_fmt=cc.pix_fmt,
+        bit_depth=_bit_depth(cc.pix_fmt),
+        color=ColorTags(int(cc.color_primaries or 2), int(cc.color_trc or 2), int(cc.colorspace or 2),
+                        int(cc.color_range or 0) == 2),
     )
+
+
+def _bit_depth(pix_fmt: str | None) -> int:
+    """Bits per component of a pixel format (8 when unknown)."""
+    import av
+
+    if not pix_fmt:
+        return 8
+    try:
+        return max(c.bits for c in av.VideoFormat(pix_fmt).components)
+    except (ValueError, AttributeError):
+        return 8
 
 
 def _video_duration(stream: "av.video.stream.VideoStream") -> float | None:
@@ -245,6 +298,23 @@ def probe(path: str | Path) -> VideoInfo:
         container.close()
 
 
+# FFmpeg's matrix (AVColorSpace) -> swscale's name for it; anything else converts as BT.601,
+# swscale's default, which is also what players assume for untagged standard-definition video.
+_MATRIX_NAMES = {1: "ITU709", 4: "FCC", 5: "ITU601", 6: "ITU601", 7: "SMPTE240M", 9: "BT2020", 10: "BT2020"}
+
+
+def matrix_name(matrix: int) -> str | None:
+    """swscale's name of an FFmpeg colour matrix, or None to use swscale's default (BT.601)."""
+    return _MATRIX_NAMES.get(int(matrix))
+
+
+def _to_rgb(frame: "av.VideoFrame") -> np.ndarray:
+    """A decoded frame as HxWx3 uint8 RGB, converted with the frame's own matrix and range."""
+    matrix = matrix_name(int(frame.colorspace or 2))
+    full = int(frame.color_range or 0) == 2
+    return frame.to_ndarray(format="rgb24", src_colorspace=matrix, src_color_range="JPEG" if full else "MPEG")
+
+
 def av_errors() -> tuple[type[BaseException], ...]:
     """The exceptions PyAV raises for broken media (imported lazily)."""
     import av
@@ -252,21 +322,26 @@ def av_errors() -> tuple[type[BaseException], ...]:
     return (av.FFmpegError,)
 
 
-class AudioFeed:
-    """Thread-safe queue of the input's compressed audio packets, in demux order.
+class PacketFeed:
+    """Thread-safe queue of the input's non-video packets (audio, subtitles, data), in demux order.
 
     The reader appends while it demuxes (possibly in its prefetch thread); the writer pops.
-    ``stream`` is the input audio stream (the writer copies its codec parameters or
-    decodes its packets with it); ``video_start`` (seconds) is the input video's start
-    time, which the writer subtracts so audio stays in sync with video written from t=0.
+    ``streams`` are the input streams whose packets are queued (the writer copies their codec
+    parameters, or re-encodes); ``video_start`` (seconds) is the input video's start time,
+    which the writer subtracts so every track stays in sync with video written from t = 0.
     Memory stays small because the writer drains the queue on every frame.
     """
 
-    def __init__(self, stream: "av.audio.stream.AudioStream", video_start: Fraction) -> None:
-        self.stream = stream
+    def __init__(self, streams: list["av.stream.Stream"], video_start: Fraction) -> None:
+        self.streams = streams
         self.video_start = video_start
         self._packets: collections.deque["av.Packet"] = collections.deque()
         self._lock = threading.Lock()
+
+    @property
+    def stream(self) -> "av.stream.Stream | None":
+        """The first audio stream (or None)."""
+        return next((s for s in self.streams if s.type == "audio"), None)
 
     def push(self, packet: "av.Packet") -> None:
         """Queue one demuxed packet (called by the reader)."""
@@ -286,6 +361,28 @@ class AudioFeed:
         return out
 
 
+class FrameClock:
+    """Presentation times of the decoded frames, in order: the reader pushes, the writer pops.
+
+    ``time_base`` is the input stream's (e.g. 1/90000 for MP4, 1/1000 for Matroska); times are
+    integers in it. Output frame i takes input frame i's time, so variable frame rates survive.
+    """
+
+    def __init__(self, time_base: Fraction) -> None:
+        self.time_base = time_base
+        self._times: collections.deque[int] = collections.deque()
+        self._lock = threading.Lock()
+
+    def push(self, pts: int) -> None:
+        with self._lock:
+            self._times.append(pts)
+
+    def pop(self) -> int | None:
+        """The next frame's time, or None when the reader has not decoded it (or none is known)."""
+        with self._lock:
+            return self._times.popleft() if self._times else None
+
+
 class VideoReader:
     """Iterate a video's frames as HxWx3 uint8 RGB arrays, in sensor orientation.
 
@@ -294,9 +391,10 @@ class VideoReader:
     a pipe). ``threads=True`` decodes in a background thread a few frames ahead and lets
     the codec use its own threads; ``threads=False`` keeps everything in the caller's
     thread with one codec thread (for timing or debugging). ``audio=True`` queues the
-    input's audio packets in ``reader.audio`` for a writer built with ``audio_from=reader``,
-    which drains them; pass ``audio=False`` when no writer will (e.g. video -> images),
-    or the queue keeps the whole compressed audio track (about 1 MB a minute).
+    input's audio, subtitle and data packets in ``reader.packets`` for a writer built with
+    ``streams_from=reader``, which drains them; pass ``audio=False`` when no writer will (e.g.
+    video -> images), or the queue keeps the whole compressed audio track (about 1 MB a
+    minute). ``reader.clock`` holds the decoded frames' presentation times for the writer.
 
     Usage::
 
@@ -305,13 +403,15 @@ class VideoReader:
                 ...
 
     Attributes: ``info`` (:class:`VideoInfo`; the rotation comes from the first frame),
-    ``frames_read`` (frames yielded so far), ``audio`` (:class:`AudioFeed` or None),
-    ``name`` (for messages).
+    ``frames_read`` (frames yielded so far), ``packets`` (:class:`PacketFeed` or None),
+    ``clock`` (:class:`FrameClock`), ``metadata`` (the container's tags: creation time,
+    location, ...), ``video_metadata`` (the video stream's tags), ``name`` (for messages).
 
     Iteration ends normally at the end of the stream. Packets that fail to decode are
     skipped, as the ffmpeg CLI does; if reading the container fails, or the stream ends
-    clearly (more than max(2, 1%) frames) before the container's declared frame count,
-    iteration raises :class:`TruncatedVideoError` (with ``frames_read``) after yielding
+    clearly before its declared end (more than max(2, 1%) frames short of a declared frame
+    count, or, in containers that declare only a duration, more than max(2 frames, 1%) short
+    of it in time, so a variable frame rate is no error), iteration raises :class:`TruncatedVideoError` (with ``frames_read``) after yielding
     every good frame. Only one iteration per reader. Opening raises :class:`VideoError`
     for a missing path, a non-video file, an MP4 piped with its index at the end, or a
     stream whose first frame does not decode.
@@ -331,12 +431,15 @@ class VideoReader:
         self._source: Generator[np.ndarray, None, None] | None = None
         self._first: np.ndarray | None = None
         self._first_rotation = 0  # set by _decode from the first frame's display matrix
-        audio_streams = self._container.streams.audio
-        self.audio: AudioFeed | None = None
-        if audio and audio_streams:
-            start = self._stream.start_time
-            video_start = Fraction(start * self._stream.time_base) if start is not None else Fraction(0)
-            self.audio = AudioFeed(audio_streams[0], video_start)
+        others = [s for s in self._container.streams if s.type in ("audio", "subtitle", "data")]
+        self.packets: PacketFeed | None = None
+        start = self._stream.start_time
+        video_start = Fraction(start * self._stream.time_base) if start is not None else Fraction(0)
+        if audio and others:
+            self.packets = PacketFeed(others, video_start)
+        self.clock = FrameClock(Fraction(self._stream.time_base or Fraction(1, 90000)))
+        self.metadata = dict(self._container.metadata)
+        self.video_metadata = dict(self._stream.metadata)
         self._frames = self._decode()
         rotation = _legacy_rotate_tag(self._stream) or 0
         # Decode the first frame now: it carries the display matrix, and a file with no
@@ -368,9 +471,10 @@ class VideoReader:
         """
         import av
 
-        streams = [self._stream] + ([self.audio.stream] if self.audio else [])
+        streams = [self._stream] + (list(self.packets.streams) if self.packets else [])
         packets = self._container.demux(streams)
         decoded = 0
+        last_end: float | None = None  # end time (s) of the latest decoded frame
         error: av.FFmpegError | None = None
         try:
             while True:
@@ -381,9 +485,9 @@ class VideoReader:
                 except av.FFmpegError as exc:
                     error = error or exc
                     break
-                if packet.stream.type == "audio":
-                    if packet.dts is not None and self.audio is not None:  # skip flush packets
-                        self.audio.push(packet)
+                if packet.stream.type != "video":
+                    if packet.dts is not None and self.packets is not None:  # skip flush packets
+                        self.packets.push(packet)
                     continue
                 try:
                     frames = packet.decode()  # the final empty packet flushes the decoder
@@ -394,19 +498,32 @@ class VideoReader:
                     if decoded == 0:
                         self._first_rotation = frame.rotation
                     decoded += 1
-                    yield frame.to_ndarray(format="rgb24")
+                    pts = frame.pts if frame.pts is not None else frame.dts
+                    if pts is not None:
+                        self.clock.push(int(pts))
+                        last_end = float((pts - (self._stream.start_time or 0)) * self.clock.time_base)
+                    yield _to_rgb(frame)
         finally:
             packets.close()
         # Slack for edit lists / rounding: a cut file misses far more than 1% of its frames.
-        declared = _declared_frames(self._stream, _stream_fps(self._stream)) or 0
-        short = declared and decoded + max(2, declared // 100) < declared
+        fps = _stream_fps(self._stream)
+        if self._stream.frames:
+            declared = int(self._stream.frames)
+            short = decoded + max(2, declared // 100) < declared
+        else:
+            # Only a duration is declared (Matroska, WebM): compare times, not counts, since
+            # duration x average rate overcounts a variable-frame-rate clip.
+            duration = _video_duration(self._stream) or (self._container.duration or 0) / 1_000_000
+            declared = round(duration * fps) if duration else 0
+            reached = (last_end or 0.0) + 1.0 / float(fps)
+            short = bool(duration) and duration - reached > max(2.0 / float(fps), 0.01 * duration)
         if short or (error is not None and not declared):
             why = _why(error) if error is not None else "the stream ends early"
             raise TruncatedVideoError(self._truncated_message(decoded, why), decoded)
 
     def _truncated_message(self, decoded: int, why: str) -> str:
         declared = _declared_frames(self._stream, _stream_fps(self._stream)) or 0
-        of = f" of {declared}" if declared else ""
+        of = f" of about {declared}" if declared else ""
         return (
             f"{self.name}: readable up to frame {decoded}{of}; "
             f"the file is truncated or corrupt after it ({why})"

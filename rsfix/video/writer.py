@@ -8,12 +8,24 @@ removes the temporary file, so a failed run never leaves a file under the final 
 A stream target (``'-'`` = ``sys.stdout.buffer``, or a binary file object) cannot be
 atomic: bytes already written stay written.
 
-Frame timing: frame ``i`` gets ``pts = i`` in a ``1/fps`` time base, so the output frame
-rate equals ``info.fps`` exactly (e.g. 30000/1001) and variable-rate input becomes
-constant-rate. Rotation: ``info.rotation`` is stored as a display matrix (PyAV 18
+Frame timing: with ``streams_from=reader``, output frame ``i`` gets input frame ``i``'s
+presentation time (the reader's :class:`~rsfix.video.reader.FrameClock`, in the input's time
+base), so a variable-frame-rate clip keeps its timing exactly; otherwise frame ``i`` gets
+``pts = i`` in a ``1/fps`` time base, so the frame rate equals ``info.fps`` exactly (e.g.
+30000/1001). Every other track of the input is copied (:mod:`rsfix.video.tracks`), and the
+container's tags (creation time, location, ...) with it.
+
+Rotation: ``info.rotation`` is stored as a display matrix (PyAV 18
 ``VideoStream.set_display_rotation``; verified to survive in MP4, MOV and Matroska), so
-players show the output turned like the input. Colour: RGB is converted with the BT.709
-matrix, limited range, and the stream is tagged so (players then invert it correctly).
+players show the output turned like the input. The sample aspect ratio is kept.
+
+Colour: RGB is converted to YUV with the input's matrix and range (``info.color``) and the
+stream is tagged with the input's matrix, range, primaries and transfer, so decoders invert
+the same conversion and HDR stays HDR; an untagged input gets BT.709, limited range.
+``codec="auto"`` / ``pix_fmt="auto"``: a 10-bit (or deeper) input gets 10-bit HEVC
+(libx265, yuv420p10le), anything else H.264 (libx264, yuv420p). The frames themselves are
+8-bit RGB between decoder and encoder: a 10-bit output keeps the depth, tags and players'
+behaviour, not more than 8 bits of precision.
 """
 from __future__ import annotations
 
@@ -25,8 +37,11 @@ from typing import TYPE_CHECKING, BinaryIO
 
 import numpy as np
 
-from rsfix.video.reader import STDIO, VideoError, VideoInfo, VideoReader, reserve_temp_path, source_name
+from rsfix.video.reader import (
+    STDIO, ColorTags, VideoError, VideoInfo, VideoReader, matrix_name, reserve_temp_path, source_name,
+)
 from rsfix.video.threads import CloseOrAbort
+from rsfix.video.tracks import TrackCopier, copy_tags
 
 if TYPE_CHECKING:
     import av
@@ -37,9 +52,49 @@ CRF_CODECS = frozenset({"libx264", "libx264rgb", "libx265", "libvpx", "libvpx-vp
 PRESET_CODECS = frozenset({"libx264", "libx264rgb", "libx265"})
 # Container format for a stream target when none is given: Matroska needs no seeking.
 STREAM_FORMAT = "matroska"
-# Audio codec to re-encode to when the output container cannot hold the input's codec.
-FALLBACK_AUDIO = {"webm": "libopus", "ogg": "libvorbis"}
-DEFAULT_FALLBACK_AUDIO = "aac"
+# What a deep (10-bit+) input is written as by default: HEVC, which players decode in 10 bits.
+DEEP_CODEC, DEEP_PIX_FMT = "libx265", "yuv420p10le"
+# Video stream tags worth keeping (the muxers write encoder and handler names themselves;
+# the rotation travels as a display matrix).
+VIDEO_TAGS = ("language", "title", "timecode")
+
+
+def resolve_encoding(info: VideoInfo, codec: str = "auto", pix_fmt: str = "auto") -> tuple[str, str, str | None]:
+    """(codec, pix_fmt, note) for an output of ``info``'s video; ``auto`` picks what the module doc says.
+
+    The note (or None) says why a deep input comes out 8-bit (an explicit 8-bit codec or format).
+    """
+    import av
+
+    deep = info.bit_depth > 8
+    if codec == "auto":
+        codec = DEEP_CODEC if deep and DEEP_CODEC in av.codecs_available else "libx264"
+    note = None
+    if pix_fmt == "auto":
+        pix_fmt = "yuv420p"
+        if deep and codec in ("libx264", "h264"):
+            # 10-bit H.264 exists but few players decode it: stay 8-bit unless asked.
+            note = (f"{info.bit_depth}-bit input written as 8-bit H.264 (few players decode 10-bit H.264; "
+                    f"--codec auto writes 10-bit HEVC, --pix-fmt yuv420p10le keeps 10 bits in H.264)")
+        elif deep:
+            try:
+                formats = [f.name for f in av.codec.Codec(codec, "w").video_formats or ()]
+            except (av.codec.codec.UnknownCodecError, ValueError):
+                formats = []
+            ten = next((f for f in (DEEP_PIX_FMT, "yuv420p10", "p010le") if f in formats), None)
+            if ten is not None:
+                pix_fmt = ten
+            else:
+                note = f"{info.bit_depth}-bit input written as 8-bit ({codec} has no 10-bit 4:2:0 format; try --codec libx265)"
+    elif deep and _bit_depth_of(pix_fmt) <= 8:
+        note = f"{info.bit_depth}-bit input written as 8-bit (--pix-fmt {pix_fmt})"
+    return codec, pix_fmt, note
+
+
+def _bit_depth_of(pix_fmt: str) -> int:
+    import av
+
+    return max(c.bits for c in av.VideoFormat(pix_fmt).components)
 
 
 def needs_even_size(pix_fmt: str) -> tuple[bool, bool]:
@@ -69,12 +124,13 @@ class VideoWriter(CloseOrAbort):
     file object. ``info``: size, exact ``fps`` and ``rotation`` to write (usually the
     reader's info; ``frames``/``codec``/audio fields are ignored). ``codec``, ``crf``,
     ``preset`` and ``pix_fmt`` go to the encoder (``crf`` only to CRF codecs: x264/x265/
-    vpx/aom/svtav1; ``preset`` only to x264/x265). ``container_format`` overrides the
-    format guessed from the suffix (stream targets default to Matroska; ``'mp4'`` to a
-    stream is written fragmented). ``audio_from``: a :class:`VideoReader` whose audio is
-    copied (stream copy when the container accepts the codec, else re-encoded to AAC, or
-    Opus/Vorbis for WebM/Ogg); the writer drains the reader's queued audio packets up to
-    the time of each frame it writes, and the rest on close. ``odd_size``: with a
+    vpx/aom/svtav1; ``preset`` only to x264/x265; ``auto`` codec and format: see the module
+    doc). ``container_format`` overrides the format guessed from the suffix (stream targets
+    default to Matroska; ``'mp4'`` to a stream is written fragmented). ``streams_from``: a
+    :class:`VideoReader` whose frame times, tags and other tracks are kept: every audio,
+    subtitle and data track is copied, re-encoded or converted where the container needs it,
+    or dropped with a note (:mod:`rsfix.video.tracks`); the writer drains the reader's queued
+    packets up to the time of each frame it writes, and the rest on close. ``odd_size``: with a
     chroma-subsampled ``pix_fmt`` (yuv420p) an odd width/height cannot be encoded;
     ``'pad'`` (default) repeats the last column/row to make it even (the output is then
     one pixel larger, see ``size`` and ``notes``), ``'error'`` raises VideoError at open.
@@ -98,7 +154,7 @@ class VideoWriter(CloseOrAbort):
         crf: int = 18,
         preset: str = "medium",
         pix_fmt: str = "yuv420p",
-        audio_from: VideoReader | None = None,
+        streams_from: VideoReader | None = None,
         container_format: str | None = None,
         odd_size: str = "pad",
         threads: int = 0,
@@ -115,6 +171,9 @@ class VideoWriter(CloseOrAbort):
             raise ValueError(f"odd_size must be 'pad' or 'error', got {odd_size!r}")
         if info.fps <= 0:
             raise VideoError(f"{self.name}: invalid frame rate {info.fps}")
+        codec, pix_fmt, depth_note = resolve_encoding(info, codec, pix_fmt)
+        if depth_note:
+            self.notes.append(depth_note)
         encoder = _check_codec(codec, pix_fmt)
         self._even_w, self._even_h = needs_even_size(pix_fmt)
         width, height = info.width, info.height
@@ -130,14 +189,21 @@ class VideoWriter(CloseOrAbort):
                 f"padded {info.width}x{info.height} to {width}x{height} ({pix_fmt} needs an even size)"
             )
         self.size = (width, height)
+        self.codec, self.pix_fmt = codec, pix_fmt
+        # Output frame i takes input frame i's time (VFR kept), else i / fps.
+        self._clock = streams_from.clock if streams_from is not None else None
+        self._first_pts: int | None = None
+        self._last_pts = -1
         self._container = self._open_output(target, container_format)
         try:
             self._video = self._add_video(encoder, codec, crf, preset, pix_fmt, threads)
-            self._audio_in = audio_from.audio if audio_from is not None else None
-            self._audio_out: "av.stream.Stream | None" = None
-            self._audio_copy = True
-            if self._audio_in is not None:
-                self._add_audio()
+            if streams_from is not None:
+                copy_tags(getattr(streams_from, "metadata", {}), self._container)
+                for key in VIDEO_TAGS:
+                    if key in getattr(streams_from, "video_metadata", {}):
+                        self._video.metadata[key] = streams_from.video_metadata[key]
+            feed = streams_from.packets if streams_from is not None else None
+            self._tracks = TrackCopier(self._container, feed, self.notes) if feed is not None else None
         except BaseException:
             self.abort()
             raise
@@ -190,39 +256,35 @@ class VideoWriter(CloseOrAbort):
             options["preset"] = preset
         if threads:
             options["threads"] = str(threads)
+        if codec == "libx265":
+            options["x265-params"] = "log-level=error"  # x265 prints its settings to stderr otherwise
         stream = self._container.add_stream(codec, rate=self.info.fps, options=options)
         stream.width, stream.height = self.size
         stream.pix_fmt = pix_fmt
-        stream.codec_context.time_base = 1 / self.info.fps
+        self._time_base = Fraction(self._clock.time_base) if self._clock is not None else 1 / Fraction(self.info.fps)
+        stream.codec_context.time_base = self._time_base
+        if self._clock is not None:
+            stream.time_base = self._time_base
+        if self.info.sample_aspect_ratio:
+            stream.codec_context.sample_aspect_ratio = self.info.sample_aspect_ratio
         self._yuv = not av.VideoFormat(pix_fmt).is_rgb
+        tags = self.info.color or ColorTags()
+        # The matrix and range write() converts with, tagged so decoders invert the same ones;
+        # an untagged input gets BT.709 limited range, what players assume for HD.
+        self._matrix = matrix_name(tags.matrix) if tags.specified and matrix_name(tags.matrix) else "ITU709"
+        self._range = "JPEG" if tags.full_range else "MPEG"
         if self._yuv:
-            # Tag the matrix write() converts with, so decoders invert the same one.
-            stream.codec_context.colorspace = av.video.reformatter.Colorspace.ITU709
-            stream.codec_context.color_range = av.video.reformatter.ColorRange.MPEG
+            cc = stream.codec_context
+            cc.colorspace = getattr(av.video.reformatter.Colorspace, self._matrix)
+            cc.color_range = getattr(av.video.reformatter.ColorRange, self._range)
+            if tags.specified:
+                cc.colorspace = tags.matrix if tags.matrix not in (0, 2) else cc.colorspace
+                cc.color_primaries = tags.primaries
+                cc.color_trc = tags.transfer
         if self.info.rotation % 360:
             stream.set_display_rotation(self.info.rotation % 360)
         self._pix_fmt = pix_fmt
         return stream
-
-    def _add_audio(self) -> None:
-        assert self._audio_in is not None
-        src = self._audio_in.stream
-        fmt = self._container.format.name.split(",")[0]
-        if src.codec_context.name in self._container.supported_codecs:
-            self._audio_out = self._container.add_stream_from_template(src)
-            return
-        fallback = FALLBACK_AUDIO.get(fmt, DEFAULT_FALLBACK_AUDIO)
-        self._audio_copy = False
-        rate = src.codec_context.sample_rate or 48000
-        if fallback == "libopus" and rate not in (8000, 12000, 16000, 24000, 48000):
-            rate = 48000
-        stream = self._container.add_stream(fallback, rate=rate)
-        stream.codec_context.layout = src.codec_context.layout
-        self._audio_out = stream
-        self.notes.append(
-            f"audio re-encoded from {src.codec_context.name} to {fallback} "
-            f"({fmt} cannot hold {src.codec_context.name})"
-        )
 
     # -- writing -------------------------------------------------------------------------
 
@@ -242,14 +304,29 @@ class VideoWriter(CloseOrAbort):
             np.ascontiguousarray(pad_to_even(frame, self._even_w, self._even_h)), format="rgb24"
         )
         if self._yuv:
-            yuv = rgb.reformat(format=self._pix_fmt, dst_colorspace="ITU709", dst_color_range="MPEG")
+            yuv = rgb.reformat(format=self._pix_fmt, dst_colorspace=self._matrix, dst_color_range=self._range)
         else:
             yuv = rgb.reformat(format=self._pix_fmt)
-        yuv.pts = self.frames_written
-        yuv.time_base = self._video.codec_context.time_base
+        yuv.pts = self._next_pts()
+        yuv.time_base = self._time_base
         self._mux(self._video.encode(yuv))
         self.frames_written += 1
-        self._write_audio(until=self.frames_written / self.info.fps)
+        # The other tracks up to the end of this frame (its time plus one nominal frame period).
+        self._write_tracks(until=float(yuv.pts * self._time_base + 1 / Fraction(self.info.fps)))
+
+    def _next_pts(self) -> int:
+        """This frame's time in ``self._time_base``: the input frame's (from the first one on),
+        or i / fps; always increasing, as encoders require."""
+        pts = self._clock.pop() if self._clock is not None else None
+        if pts is None:
+            pts = round(self.frames_written / Fraction(self.info.fps) / self._time_base)
+            if self._first_pts is not None:
+                pts += self._first_pts
+        if self._first_pts is None:
+            self._first_pts = pts
+        pts = max(pts - self._first_pts, self._last_pts + 1)
+        self._last_pts = pts
+        return pts
 
     def _mux(self, packets: list["av.Packet"]) -> None:
         import av
@@ -261,39 +338,10 @@ class VideoWriter(CloseOrAbort):
         # A BrokenPipeError (the reader of a stream target went away) propagates as it is:
         # the command line ends quietly on it, like other Unix filters.
 
-    def _write_audio(self, until: Fraction | None) -> None:
-        """Mux the queued input audio that starts before ``until`` seconds (all if None)."""
-        if self._audio_in is None or self._audio_out is None:
-            return
-        shift = self._audio_in.video_start
-        for packet in self._audio_in.pop_until(None if until is None else float(until)):
-            if packet.pts is None or packet.time_base is None:
-                continue
-            start = packet.pts * packet.time_base - shift
-            end = start + (packet.duration or 0) * packet.time_base
-            if end < 0:
-                continue  # audio wholly before the first video frame has nothing to go with
-            if self._audio_copy:
-                offset = round(shift / packet.time_base)
-                packet.pts -= offset
-                if packet.dts is not None:
-                    packet.dts -= offset
-                packet.stream = self._audio_out
-                self._mux([packet])
-            else:
-                self._reencode(packet)
-
-    def _reencode(self, packet: "av.Packet") -> None:
-        import av
-
-        assert self._audio_out is not None
-        try:
-            frames = packet.decode()
-        except av.FFmpegError:
-            return  # a damaged audio packet: skip it rather than lose the video
-        for frame in frames:
-            frame.pts = None  # let the encoder number samples continuously from 0
-            self._mux(self._audio_out.encode(frame))
+    def _write_tracks(self, until: float | None) -> None:
+        """Mux the queued packets of the other tracks that start before ``until`` seconds (all if None)."""
+        if self._tracks is not None:
+            self._tracks.write_until(until, self._mux)
 
     # -- finishing -----------------------------------------------------------------------
 
@@ -309,9 +357,9 @@ class VideoWriter(CloseOrAbort):
             if self.frames_written == 0:
                 raise VideoError(f"{self.name}: no frames to write; nothing was written")
             self._mux(self._video.encode(None))
-            self._write_audio(until=None)
-            if self._audio_out is not None and not self._audio_copy:
-                self._mux(self._audio_out.encode(None))
+            self._write_tracks(until=None)
+            if self._tracks is not None:
+                self._tracks.flush(self._mux)
             self._closed = True
             self._container.close()
             if self._temp is not None:
