@@ -22,6 +22,7 @@ from rsfix.cli.common import Motion, fail
 MOTION_CHOICES = tuple(m.value for m in Motion)
 SCENE_CHOICES = ("planes", "plane")
 TEXTURE_CHOICES = ("train", "val", "procedural", "all")
+REALISM_CHOICES = ("clean", "driving", "handheld")
 
 
 def parse_gamma(text: str) -> float | tuple[float, float]:
@@ -101,6 +102,7 @@ def synth_command(
     motion: Annotated[str, typer.Option("--motion", help="Motion preset: smooth, vibration, mixed or rotation.")] = "mixed",
     scene: Annotated[str, typer.Option("--scene", help="planes (background + foreground planes) or plane (one fronto-parallel plane).")] = "planes",
     textures: Annotated[str, typer.Option("--textures", help="Texture set: train, val, procedural or all (see docs/data.md).")] = "train",
+    realism: Annotated[str, typer.Option("--realism", help="clean (exact renders), or a preset calibrated on real pairs: driving or handheld (docs/realistic-sim.md; replaces --motion and --scene, degrades the RS frames).")] = "clean",
     seed: Annotated[int, typer.Option("--seed", help="Run seed; sequence i uses a seed derived from (seed, i).")] = 0,
     workers: Annotated[int, typer.Option("--workers", "-j", help="Parallel worker processes (over sequences).")] = 1,
     flows: Annotated[bool, typer.Option("--flows", help="Also write ground-truth undistortion flows (%04d_flow.npz).")] = False,
@@ -113,6 +115,8 @@ def synth_command(
         fail(f"--scene must be one of {', '.join(SCENE_CHOICES)}, got {scene!r}")
     if textures not in TEXTURE_CHOICES:
         fail(f"--textures must be one of {', '.join(TEXTURE_CHOICES)}, got {textures!r}")
+    if realism not in REALISM_CHOICES:
+        fail(f"--realism must be one of {', '.join(REALISM_CHOICES)}, got {realism!r}")
     if sequences < 1 or frames < 2 or workers < 1:
         fail("--sequences and --workers must be >= 1 and --frames >= 2")
     if width < 8 or height < 8:
@@ -139,7 +143,7 @@ def synth_command(
         available_sources(textures)
     except FileNotFoundError as e:
         fail(str(e))
-    cfg = SynthConfig(width=width, height=height, gamma=gamma_value, motion=motion, scene=scene, textures=textures)
+    cfg = SynthConfig(width=width, height=height, gamma=gamma_value, motion=motion, scene=scene, textures=textures, realism=realism)
     out.mkdir(parents=True, exist_ok=True)
     if force:
         for old in out.glob("seq_*"):

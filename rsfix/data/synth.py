@@ -7,8 +7,10 @@ Geometry (all arrays numpy; docs/data.md has the full description):
   z forward. Its pose at continuous time ``t`` (in frame periods) is a camera-to-world
   rotation ``R(t) = exp([r(t)]x)`` and a centre ``C(t)``, with
   ``r(t) = omega (t - t_ref) + alpha (t - t_ref)^2 / 2 + A (sin(2 pi f_j t + phi) - sin(2 pi f_j t_ref + phi))``
-  and ``C(t) = velocity (t - t_ref)``. The world frame is the camera at ``t_ref`` (the GS
-  target time of a pair, 1.0), so constant ``omega`` is a constant angular velocity.
+  ``+ sum_k A_k (sin(2 pi f_k t + phi_k) - sin(2 pi f_k t_ref + phi_k))`` (the optional
+  multi-frequency shake, per axis) and ``C(t) = velocity (t - t_ref)``. The world frame is
+  the camera at ``t_ref`` (the GS target time of a pair, 1.0), so constant ``omega`` is a
+  constant angular velocity.
 - Timing: row y of RS frame k is exposed at ``t = k + gamma * y / H``; a GS image at time t
   has every pixel at t. ``gs_f`` of frame k is at t = k, ``gs_m`` at t = k + gamma / 2.
 - Rendering casts, for every pixel, the ray of its own exposure time, intersects every plane
@@ -23,15 +25,19 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
 
 from rsfix.data.textures import TEXTURE_SETS, sample_texture
 
+if TYPE_CHECKING:
+    from rsfix.data.realism import RealismParams
+
 MOTIONS = ("smooth", "vibration", "mixed", "rotation")
 SCENES = ("planes", "plane")
+REALISMS = ("clean", "driving", "handheld")  # "clean": the exact renders; others: rsfix.data.realism
 
 # Depth ranges (scene units; the GS target camera sits at the origin looking along +z).
 _BG_DEPTH = (8.0, 16.0)
@@ -50,6 +56,11 @@ class Motion:
     jitter_amp: amplitude of the sinusoidal rotation jitter on each axis, rad.
     jitter_freq: jitter frequency, cycles per frame period (> 1 wobbles within a frame).
     jitter_phase: jitter phase per axis, rad.
+    shake_amp, shake_freq, shake_phase: an optional spectrum of rotation shake, K components
+        of one (x, y, z) triple each (K x 3: amplitude rad, frequency cycles per frame period,
+        phase rad), so each axis has frequencies of its own (handheld shake has no single
+        frequency); empty (the default) adds nothing. Used by the realistic presets
+        (rsfix.data.realism); it adds to, and is independent of, the single-frequency jitter.
     """
 
     omega: tuple[float, float, float]
@@ -58,6 +69,9 @@ class Motion:
     jitter_amp: float = 0.0
     jitter_freq: float = 0.0
     jitter_phase: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    shake_amp: tuple[tuple[float, float, float], ...] = ()
+    shake_freq: tuple[tuple[float, float, float], ...] = ()
+    shake_phase: tuple[tuple[float, float, float], ...] = ()
 
 
 @dataclass
@@ -76,6 +90,14 @@ class SynthConfig:
     jitter_amp_deg, jitter_freq: ranges of the vibration preset's jitter (degrees; cycles
     per frame period). max_foreground: most foreground planes. focal: focal length in pixels
     (None: the image width).
+    realism: "clean" (default: the exact, noise-free renders above) or a preset calibrated on
+    real pairs (rsfix.data.realism, docs/realistic-sim.md): "driving" (Carla-RS-like:
+    forward-looking car camera, ground, buildings, sky, objects) or "handheld" (Fastec-RS-like:
+    street-level tracking shots with near objects, multi-frequency shake). A realistic preset
+    replaces the scene, the motion and the rotation/translation ranges above (``motion``,
+    ``scene``, ``max_*``, ``jitter_*`` are ignored) and degrades the RS frames only (noise,
+    blur, exposure and white-balance drift, JPEG); ``gs_*`` stay exact. realism_params:
+    None (the preset's ranges) or a rsfix.data.realism.RealismParams overriding them.
     """
 
     width: int = 640
@@ -90,6 +112,8 @@ class SynthConfig:
     jitter_freq: tuple[float, float] = (0.5, 4.0)
     max_foreground: int = 3
     focal: float | None = None
+    realism: str = "clean"
+    realism_params: RealismParams | None = None
 
 
 @dataclass
@@ -100,8 +124,13 @@ class Plane:
     unit axes along texture columns/rows, ``texel`` the size of one texel in scene units,
     ``texture`` [h, w, 3] float32 RGB in [0, 1] (mirrored beyond its border, so the plane is
     infinite). ``shape`` is None (opaque everywhere) or the alpha shape in plane coordinates
-    (a, b) = ((X - origin) . e1, (X - origin) . e2): ("ellipse", ra, rb) or
-    ("polygon", angles [n], radii [n]) for a star polygon around the origin.
+    (a, b) = ((X - origin) . e1, (X - origin) . e2): ("ellipse", ra, rb),
+    ("polygon", angles [n], radii [n]) for a star polygon around the origin, or
+    ("rect", half_a, half_b) for |a| <= half_a, |b| <= half_b. ``mips``: empty
+    (plain bilinear lookups, the exact clean renders) or the texture's coarser mip levels
+    (level k = ``texture`` reduced 2^k times by cv2.pyrDown), which makes :func:`shade` filter
+    minified texture trilinearly, as a GPU renderer does (a grazing ground would otherwise
+    alias into moire that no camera records).
     """
 
     normal: np.ndarray
@@ -113,6 +142,7 @@ class Plane:
     texture: np.ndarray
     shape: tuple[Any, ...] | None = None
     info: dict[str, Any] = field(default_factory=dict)
+    mips: tuple[np.ndarray, ...] = field(default=(), repr=False)
 
 
 @dataclass
@@ -187,6 +217,11 @@ def rotation_vector(motion: Motion, t: np.ndarray, t_ref: float) -> np.ndarray:
         w = 2.0 * np.pi * motion.jitter_freq
         phase = np.asarray(motion.jitter_phase)
         r = r + motion.jitter_amp * (np.sin(w * t + phase) - np.sin(w * t_ref + phase))
+    if motion.shake_amp:
+        # [K, 3] components; t [..., 1] -> [..., 1, 1] so the sum runs over the K components.
+        amp, w = np.asarray(motion.shake_amp), 2.0 * np.pi * np.asarray(motion.shake_freq)
+        phase = np.asarray(motion.shake_phase)
+        r = r + (amp * (np.sin(w * t[..., None] + phase) - np.sin(w * t_ref + phase))).sum(axis=-2)
     return r
 
 
@@ -208,9 +243,13 @@ def row_times(camera: Camera, frame: int) -> np.ndarray:
 # ----------------------------------------------------------------------------- rays
 
 
-def rs_rays(camera: Camera, frame: int) -> tuple[np.ndarray, np.ndarray]:
-    """World ray origins [H, 1, 3] and directions [H, W, 3] (float32) of RS frame ``frame``, one pose per row."""
-    rot, centre = camera_pose(camera, row_times(camera, frame))
+def rs_rays(camera: Camera, frame: int, dt: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """World ray origins [H, 1, 3] and directions [H, W, 3] (float32) of RS frame ``frame``, one
+    pose per row; ``dt`` (frame periods) shifts every row's time (sub-exposures of motion blur)."""
+    times = row_times(camera, frame)
+    if dt != 0.0:
+        times = times + dt
+    rot, centre = camera_pose(camera, times)
     dirs = np.matmul(camera.rays, rot.transpose(0, 2, 1).astype(np.float32))
     return centre[:, None, :].astype(np.float32), dirs
 
@@ -227,6 +266,8 @@ def _inside_shape(shape: tuple[Any, ...] | None, a: np.ndarray, b: np.ndarray) -
         return np.ones(a.shape, bool)
     if shape[0] == "ellipse":
         return (a / shape[1]) ** 2 + (b / shape[2]) ** 2 <= 1.0
+    if shape[0] == "rect":
+        return (np.abs(a) <= shape[1]) & (np.abs(b) <= shape[2])
     # Star polygon: the boundary radius along the direction of (a, b) is where that ray
     # crosses the edge between the two vertices whose angles bracket it.
     angles, radii = shape[1], shape[2]
@@ -243,6 +284,8 @@ def _inside_shape(shape: tuple[Any, ...] | None, a: np.ndarray, b: np.ndarray) -
 
 def _shape_radius(shape: tuple[Any, ...]) -> float:
     """Radius of a circle around the plane origin that contains the alpha shape."""
+    if shape[0] == "rect":
+        return float(np.hypot(shape[1], shape[2]))
     return float(max(shape[1], shape[2])) if shape[0] == "ellipse" else float(np.max(shape[2]))
 
 
@@ -296,25 +339,74 @@ def cast(planes: list[Plane], origins: np.ndarray, dirs: np.ndarray, coords: boo
     return Hits(best, s_best, a_best, b_best)
 
 
+def _lookup(texture: np.ndarray, mu: np.ndarray, mv: np.ndarray) -> np.ndarray:
+    """Bilinear samples [n, 3] of ``texture`` at texel coordinates mu, mv [n] (mirrored beyond the border)."""
+    n = len(mu)
+    # cv2.remap wants 2-D maps under 32767 on a side: lay the samples out in rows of 1024.
+    rows = -(-n // 1024)
+    maps = np.zeros((2, rows * 1024), np.float32)
+    maps[0, :n], maps[1, :n] = mu, mv
+    col = cv2.remap(texture, maps[0].reshape(rows, 1024), maps[1].reshape(rows, 1024), cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
+    return col.reshape(-1, 3)[:n]
+
+
+def _footprint(hits: Hits) -> np.ndarray:
+    """Plane-coordinate length [H, W] (scene units) that one pixel of an image-grid ``hits``
+    spans, for mip-level selection: from the plane coordinates of the neighbouring pixels on
+    the same plane, like a GPU's screen-space derivatives. It is max(short axis, long axis / 2)
+    of the footprint: a mild (2:1) anisotropic filter, so a grazing plane is neither aliased
+    into moire nor smeared flat. NaN where no neighbour is on the same plane."""
+
+    def step(axis: int) -> np.ndarray:
+        # Squared (a, b) step to the next pixel along ``axis``: forward difference, backward
+        # at the far edge or where the next pixel shows another plane.
+        d2 = np.diff(hits.a, axis=axis) ** 2 + np.diff(hits.b, axis=axis) ** 2
+        d2[np.diff(hits.plane, axis=axis) != 0] = np.nan
+        pad_end, pad_start = [(0, 0), (0, 0)], [(0, 0), (0, 0)]
+        pad_end[axis], pad_start[axis] = (0, 1), (1, 0)
+        fwd = np.pad(d2, pad_end, constant_values=np.nan)
+        return np.where(np.isnan(fwd), np.pad(d2, pad_start, constant_values=np.nan), fwd)
+
+    with np.errstate(invalid="ignore"):
+        lx, ly = np.sqrt(step(1)), np.sqrt(step(0))
+        return np.maximum(np.fmin(lx, ly), 0.5 * np.fmax(lx, ly))
+
+
 def shade(planes: list[Plane], hits: Hits) -> np.ndarray:
-    """Texture colours of the hits, [..., 3] float32 RGB in [0, 1] (0 where nothing was hit)."""
+    """Texture colours of the hits, [..., 3] float32 RGB in [0, 1] (0 where nothing was hit).
+
+    Planes with ``mips`` are filtered trilinearly when ``hits`` covers an image grid [H, W]."""
     out = np.zeros(hits.plane.shape + (3,), np.float32)
+    footprint: np.ndarray | None = None  # computed once, on the first plane with mips
     for i, p in enumerate(planes):
         sel = hits.plane == i
         n = int(sel.sum())
         if n == 0:
             continue
         th, tw = p.texture.shape[:2]
-        # cv2.remap wants 2-D maps under 32767 on a side: lay the samples out in rows of 1024.
-        rows = -(-n // 1024)
-        mu = np.zeros(rows * 1024, np.float32)
-        mv = np.zeros(rows * 1024, np.float32)
-        mu[:n] = hits.a[sel] / np.float32(p.texel) + np.float32((tw - 1) / 2.0)
-        mv[:n] = hits.b[sel] / np.float32(p.texel) + np.float32((th - 1) / 2.0)
-        col = cv2.remap(
-            p.texture, mu.reshape(rows, 1024), mv.reshape(rows, 1024), cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101
-        )
-        out[sel] = col.reshape(-1, 3)[:n]
+        mu = hits.a[sel] / np.float32(p.texel) + np.float32((tw - 1) / 2.0)
+        mv = hits.b[sel] / np.float32(p.texel) + np.float32((th - 1) / 2.0)
+        if not p.mips or hits.plane.ndim != 2:
+            out[sel] = _lookup(p.texture, mu, mv)
+            continue
+        if footprint is None:
+            footprint = _footprint(hits)
+        levels = (p.texture,) + p.mips
+        with np.errstate(divide="ignore", invalid="ignore"):
+            level = np.log2(footprint[sel] / np.float32(p.texel))
+        level = np.clip(np.nan_to_num(level, nan=0.0), 0.0, len(p.mips))
+        base = np.minimum(np.floor(level).astype(np.int64), len(p.mips) - 1)
+        frac = (level - base).astype(np.float32)[:, None]
+        col = np.empty((n, 3), np.float32)
+        for k in range(int(base.min()), int(base.max()) + 1):
+            m = base == k
+            if not m.any():
+                continue
+            # pyrDown's pixel j sits on texel 2j of the level below: coordinates halve per level.
+            lo = _lookup(levels[k], mu[m] / np.float32(2**k), mv[m] / np.float32(2**k))
+            hi = _lookup(levels[k + 1], mu[m] / np.float32(2 ** (k + 1)), mv[m] / np.float32(2 ** (k + 1)))
+            col[m] = lo + frac[m] * (hi - lo)
+        out[sel] = col
     return out
 
 
@@ -523,6 +615,8 @@ def check_config(cfg: SynthConfig) -> None:
         raise ValueError(f"gamma must lie in [0, 2] (readout time / frame period), got {cfg.gamma}")
     if cfg.max_foreground < 0 or cfg.max_rotation_deg < 0 or cfg.max_translation < 0:
         raise ValueError("max_foreground, max_rotation_deg and max_translation must be >= 0")
+    if cfg.realism not in REALISMS:
+        raise ValueError(f"unknown realism {cfg.realism!r}; choose one of {', '.join(REALISMS)}")
 
 
 def _gamma_range(gamma: float | tuple[float, float]) -> tuple[float, float]:
@@ -539,23 +633,37 @@ def _setup(seed: int, cfg: SynthConfig, motion: Motion | None, t_ref: float) -> 
     g_rng, m_rng, s_rng = (np.random.default_rng(s) for s in root.spawn(3))
     lo, hi = _gamma_range(cfg.gamma)
     gamma = float(g_rng.uniform(lo, hi)) if hi > lo else lo
-    if motion is None:
-        kind, motion = sample_motion(m_rng, cfg, cfg.motion)
-    else:
-        kind = "custom"
     focal = float(cfg.focal) if cfg.focal else float(cfg.width)
-    planes = sample_scene(s_rng, cfg, focal)
+    if cfg.realism != "clean":
+        # Imported here: rsfix.data.realism builds its scenes from this module's Plane and Motion.
+        from rsfix.data import realism
+
+        kind, sampled, planes = realism.sample_scene_and_motion(s_rng, m_rng, cfg, focal)
+        motion, kind = (sampled, kind) if motion is None else (motion, "custom")
+    else:
+        if motion is None:
+            kind, motion = sample_motion(m_rng, cfg, cfg.motion)
+        else:
+            kind = "custom"
+        planes = sample_scene(s_rng, cfg, focal)
     camera = Camera(cfg.width, cfg.height, focal, motion, gamma, t_ref)
     meta = {
         "seed": int(seed),
         "gamma": gamma,
         "motion_kind": kind,
-        "motion": {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(motion).items()},
+        "motion": {k: _plain(v) for k, v in dataclasses.asdict(motion).items()},
         "focal": focal,
         "scene": cfg.scene,
         "textures": [p.info for p in planes],
     }
+    if cfg.realism != "clean":
+        meta["realism"] = cfg.realism
     return camera, planes, meta
+
+
+def _plain(v: Any) -> Any:
+    """Tuples (nested: the shake's K x 3) as lists, for JSON-like meta."""
+    return [_plain(x) for x in v] if isinstance(v, tuple) else v
 
 
 # ----------------------------------------------------------------------------- rendering
@@ -571,11 +679,12 @@ class View:
     times: np.ndarray
 
 
-def render_rs(camera: Camera, planes: list[Plane], frame: int) -> View:
-    """RS frame ``frame``: every row y cast at its own time ``frame + gamma * y / H``."""
-    origins, dirs = rs_rays(camera, frame)
+def render_rs(camera: Camera, planes: list[Plane], frame: int, dt: float = 0.0) -> View:
+    """RS frame ``frame``: every row y cast at its own time ``frame + gamma * y / H`` (+ ``dt``)."""
+    origins, dirs = rs_rays(camera, frame, dt)
     hits = cast(planes, origins, dirs)
-    return View(shade(planes, hits), hits, hit_points(origins, dirs, hits), row_times(camera, frame)[:, None])
+    times = row_times(camera, frame) if dt == 0.0 else row_times(camera, frame) + dt
+    return View(shade(planes, hits), hits, hit_points(origins, dirs, hits), times[:, None])
 
 
 def render_gs(camera: Camera, planes: list[Plane], t: float, points: bool = True) -> View:
@@ -615,13 +724,27 @@ def render_pair(seed: int, cfg: SynthConfig, motion: Motion | None = None) -> di
     (t = 0), ``mask`` [H, W] bool (gs_f pixel seen by RS frame 1, like Carla-RS's masks),
     ``flow`` [2, H, W, 2] float32 (x, y) RS frame t -> gs_f, ``flow_valid`` [2, H, W] bool and
     ``meta`` (seed, gamma, motion_kind, motion as plain lists, focal, scene, textures).
+    With ``cfg.realism`` other than "clean", ``rs`` holds the degraded frames (multiples of
+    1/255, like decoded video), ``rs_clean`` [2, H, W, 3] the exact ones the ground truth
+    describes, and ``meta["degradation"]`` the sampled degradation parameters.
     """
     camera, planes, meta = _setup(seed, cfg, motion, t_ref=1.0)
     rs = [render_rs(camera, planes, k) for k in (0, 1)]
     gs_f = render_gs(camera, planes, 1.0)
     flows = [undistortion_flow(camera, planes, v, 1.0) for v in rs]
+    extra: dict[str, Any] = {}
+    if cfg.realism != "clean":
+        from rsfix.data import realism
+
+        deg = realism.sample_degradation(seed, cfg)
+        meta["degradation"] = dataclasses.asdict(deg)
+        extra["rs_clean"] = np.stack([v.image for v in rs])
+        rs_images = np.stack([realism.capture(seed, camera, planes, k, v.image, deg) for k, v in zip((0, 1), rs)])
+    else:
+        rs_images = np.stack([v.image for v in rs])
     return {
-        "rs": np.stack([v.image for v in rs]),
+        "rs": rs_images,
+        **extra,
         "gs_f": gs_f.image,
         "gs_m": render_gs(camera, planes, 1.0 + 0.5 * camera.gamma, points=False).image,
         "gs_f0": render_gs(camera, planes, 0.0, points=False).image,
@@ -640,19 +763,31 @@ def render_sequence(seed: int, cfg: SynthConfig, n_frames: int, motion: Motion |
     [N, H, W] bool (gs_f of frame k seen by RS frame k: the mask of pair (k-1, k)) and ``meta``.
     With ``flows``: ``flow`` [N, 2, H, W, 2] and ``flow_valid`` [N, 2, H, W], entry k holding
     the flows of RS frames k-1 and k to gs_f of frame k (entry 0 is all invalid).
+    With ``cfg.realism`` other than "clean": ``rs`` degraded as in :func:`render_pair`,
+    ``rs_clean`` [N, H, W, 3] exact, ``meta["degradation"]``.
     """
     if n_frames < 1:
         raise ValueError(f"n_frames must be >= 1, got {n_frames}")
     camera, planes, meta = _setup(seed, cfg, motion, t_ref=(n_frames - 1) / 2.0)
     h, w = cfg.height, cfg.width
-    out: dict[str, Any] = {k: [] for k in ("rs", "gs_f", "gs_m", "mask")}
+    realistic = cfg.realism != "clean"
+    if realistic:
+        from rsfix.data import realism
+
+        deg = realism.sample_degradation(seed, cfg)
+        meta["degradation"] = dataclasses.asdict(deg)
+    out: dict[str, Any] = {k: [] for k in ("rs", "gs_f", "gs_m", "mask") + (("rs_clean",) if realistic else ())}
     flow = np.zeros((n_frames, 2, h, w, 2), np.float32)
     valid = np.zeros((n_frames, 2, h, w), bool)
     prev: View | None = None
     for k in range(n_frames):
         rs = render_rs(camera, planes, k)
         gs_f = render_gs(camera, planes, float(k))
-        out["rs"].append(rs.image)
+        if realistic:
+            out["rs_clean"].append(rs.image)
+            out["rs"].append(realism.capture(seed, camera, planes, k, rs.image, deg))
+        else:
+            out["rs"].append(rs.image)
         out["gs_f"].append(gs_f.image)
         out["gs_m"].append(render_gs(camera, planes, k + 0.5 * camera.gamma, points=False).image)
         out["mask"].append(recoverable_mask(camera, planes, gs_f, k))
