@@ -133,3 +133,43 @@ def test_cli_eval_scores_the_wobble_model_under_vibration() -> None:
     out = json.loads(res.stdout)["methods"]
     assert set(out) == {"identity", "flow", "wobble"}
     assert out["wobble"]["psnr"] > out["flow"]["psnr"] + 3.0  # the shake model fixes what constant velocity cannot
+
+
+def test_eval_pairs_agrees_with_synth_val_and_scores_references(tmp_path: Path) -> None:
+    import json
+    import shutil
+
+    from rsfix.cli.main import app
+
+    runner = CliRunner()
+    pairs = tmp_path / "pairs"
+    r = runner.invoke(app, ["synth", str(pairs), "--layout", "pairs", "-n", "2", "--width", "96", "--height", "64",
+                            "--textures", "val", "--motion", "smooth", "--seed", str(2**31)])
+    assert r.exit_code == 0, r.output
+    assert sorted(p.name for p in pairs.iterdir()) == ["synth-0000", "synth-0001"]
+    # Another method's output next to the truth is scored as a reference: here frame 2 itself.
+    for folder in pairs.iterdir():
+        shutil.copy(folder / "rs_1.png", folder / "copy_first.png")
+        (folder.with_name("other-" + folder.name.split("-")[1])).mkdir()
+        for name in ("rs_0.png", "rs_1.png", "gs_first.png"):
+            shutil.copy(folder / name, folder.with_name("other-" + folder.name.split("-")[1]) / name)
+    r = runner.invoke(app, ["eval", "--pairs", str(pairs), "-m", "flow", "--json", "-q"])
+    assert r.exit_code == 0, r.output
+    got = json.loads(r.stdout)
+    assert set(got["subsets"]) == {"synth", "other"} and got["subsets"]["synth"]["flow"]["pairs"] == 2
+    assert got["subsets"]["synth"]["copy"]["psnr"] == pytest.approx(got["subsets"]["synth"]["identity"]["psnr"])
+    r = runner.invoke(app, ["eval", "--synth-val", "2", "--synth-width", "96", "--synth-height", "64", "-m", "flow",
+                            "--json", "-q"])
+    same = json.loads(r.stdout)["methods"]
+    # The same renders: equal up to the 8-bit rounding of the written truth.
+    for m in ("identity", "flow"):
+        assert got["subsets"]["synth"][m]["psnr"] == pytest.approx(same[m]["psnr"], abs=0.1)
+        assert got["subsets"]["synth"][m]["ssim"] == pytest.approx(same[m]["ssim"], abs=0.005)
+    # --target middle scores against gs_middle.png (the "other" folders have none: one error line).
+    shutil.rmtree(pairs / "other-0000")
+    shutil.rmtree(pairs / "other-0001")
+    r = runner.invoke(app, ["eval", "--pairs", str(pairs), "--target", "middle", "-m", "flow", "--json", "-q"])
+    middle = json.loads(r.stdout)["methods"]
+    assert middle["flow"]["psnr"] > middle["identity"]["psnr"] + 10
+    bad = runner.invoke(app, ["eval", "--pairs", str(tmp_path), "-m", "flow"])
+    assert bad.exit_code == 1 and "no pair folders" in bad.stderr

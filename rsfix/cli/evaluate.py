@@ -32,6 +32,9 @@ def eval_command(
     weights: Annotated[Optional[Path], typer.Option("--weights", "-w", help="SUNet weights (.safetensors or official .pth) for --method sunet.")] = None,
     hybrid_weights: Annotated[Optional[Path], typer.Option("--hybrid-weights", help="Hybrid weights for --method hybrid (rsfix ships none yet).")] = None,
     data: Annotated[Optional[Path], typer.Option("--data", help="Carla-RS / Fastec-RS / synth folder (full-size pairs).")] = None,
+    pairs: Annotated[Optional[Path], typer.Option("--pairs", help="A folder of pair folders (rs_0.png, rs_1.png, gs_first.png, optional gs_middle.png and other methods' <name>_first.png outputs, scored too); per-pair and per-subset table (subset: the folder name before '-').")] = None,
+    target: Annotated[str, typer.Option("--target", help="first or middle scanline (--pairs: gs_<target>.png; --synth-val: the pairs' target).")] = "first",
+    realism: Annotated[str, typer.Option("--realism", help="Simulator preset of --synth-val pairs: clean, or driving / handheld (calibrated on real pairs, docs/realistic-sim.md).")] = "clean",
     synth_val: Annotated[int, typer.Option(help="Render N held-out simulator pairs (textures='val', unseen seeds).")] = 0,
     motion: Annotated[Motion, typer.Option(help="Camera motion of --synth-val pairs.")] = Motion.smooth,
     synth_width: Annotated[int, typer.Option(help="Width of --synth-val pairs.")] = 320,
@@ -46,8 +49,12 @@ def eval_command(
 ) -> None:
     """Score correction methods: PSNR (plain and masked, CRM-style), SSIM (scikit-image and paper)."""
     methods = [m.value for m in dict.fromkeys(method or [EvalMethod.flow]) if m.value != "identity"]
-    if (data is None) == (synth_val <= 0):
-        raise UserError("pass exactly one of --data DIR or --synth-val N")
+    if sum((data is not None, pairs is not None, synth_val > 0)) != 1:
+        raise UserError("pass exactly one of --data DIR, --pairs DIR or --synth-val N")
+    if target not in ("first", "middle"):
+        raise UserError(f"--target must be first or middle, got {target!r}")
+    if realism not in ("clean", "driving", "handheld"):
+        raise UserError(f"--realism must be clean, driving or handheld, got {realism!r}")
     if "sunet" in methods and weights is None:
         raise UserError("--method sunet needs --weights PATH")
     if "hybrid" in methods and hybrid_weights is None:
@@ -59,8 +66,9 @@ def eval_command(
     for path in (weights, hybrid_weights):
         if path is not None and not path.is_file():
             raise UserError(f"{path}: no such weights file")
-    if data is not None and not data.is_dir():
-        raise UserError(f"{data}: no such data folder")
+    for folder in (data, pairs):
+        if folder is not None and not folder.is_dir():
+            raise UserError(f"{folder}: no such data folder")
     if csv is not None and not csv.parent.is_dir():
         raise UserError(f"{csv.parent}: no such folder for --csv")
 
@@ -69,7 +77,9 @@ def eval_command(
         build_method,
         evaluate,
         folder_samples,
+        pair_folder_samples,
         summarize,
+        summarize_subsets,
         synth_val_samples,
     )
     from rsfix.methods.registry import MethodError
@@ -79,15 +89,19 @@ def eval_command(
         files = {"sunet": weights, "hybrid": hybrid_weights}
         try:
             runners.append(build_method(name, weights=files.get(name, weights if name == "auto" else None),
-                                        readout=readout, device=device, precision=precision.value))
+                                        readout=readout, target=target, device=device, precision=precision.value))
         except MethodError as e:
             raise UserError(str(e)) from None
     if data is not None:
         samples = folder_samples(str(data))
         title = str(data)
+    elif pairs is not None:
+        samples = pair_folder_samples(pairs, target)
+        title = f"{pairs} (target {target})"
     else:
-        samples = synth_val_samples(synth_val, synth_width, synth_height, motion.value, readout)
-        title = f"synth val {synth_val} x {synth_width}x{synth_height} {motion.value}"
+        samples = synth_val_samples(synth_val, synth_width, synth_height, motion.value, readout, realism, target)
+        what = motion.value if realism == "clean" else f"realism={realism}"
+        title = f"synth val {synth_val} x {synth_width}x{synth_height} {what}"
     try:
         scores = evaluate(samples, runners, limit=limit or (synth_val if synth_val else 0), progress=not quiet)
     except ValueError as e:
@@ -95,20 +109,45 @@ def eval_command(
     if not scores:
         raise UserError("no pairs to evaluate")
     summary = summarize(scores)
+    subsets = summarize_subsets(scores)
     if csv is not None:
         import csv as csvlib
 
         tmp = csv.with_name(csv.name + ".part")
         with tmp.open("w", newline="") as f:
             writer = csvlib.writer(f)
-            writer.writerow(["pair", "method", "psnr", "psnr_masked", "ssim", "ssim_paper"])
+            writer.writerow(["pair", "subset", "method", "psnr", "psnr_masked", "ssim", "ssim_paper"])
             for s in scores:
-                writer.writerow([s.pair, s.method] + [f"{getattr(s, k):.6f}" for k in ("psnr", "psnr_masked", "ssim", "ssim_paper")])
+                writer.writerow([s.pair, s.subset, s.method] + [f"{getattr(s, k):.6f}" for k in ("psnr", "psnr_masked", "ssim", "ssim_paper")])
         tmp.replace(csv)
     if as_json:
-        typer.echo(json.dumps({"data": title, "methods": summary}, indent=2))
-    else:
-        _table(summary, title)
+        out = {"data": title, "methods": summary}
+        if subsets:
+            out["subsets"] = subsets
+            out["pairs"] = [dict(vars(s)) for s in scores]
+        typer.echo(json.dumps(out, indent=2))
+        return
+    if pairs is not None:
+        _pair_table(scores, title)
+    for sub, summ in subsets.items():
+        _table(summ, f"{title}: {sub} (mean of {int(next(iter(summ.values()))['pairs'])} pairs)")
+    _table(summary, title)
+
+
+def _pair_table(scores: list, title: str) -> None:
+    """One row per pair, one PSNR / SSIM column per method."""
+    from rich.console import Console
+    from rich.table import Table
+
+    methods = list(dict.fromkeys(s.method for s in scores))
+    t = Table(title=f"{title}: per pair (PSNR dB / SSIM)")
+    t.add_column("pair", justify="left")
+    for m in methods:
+        t.add_column(m, justify="right")
+    for pair in dict.fromkeys(s.pair for s in scores):
+        row = {s.method: s for s in scores if s.pair == pair}
+        t.add_row(pair, *(f"{row[m].psnr:.2f} / {row[m].ssim:.3f}" if m in row else "" for m in methods))
+    Console().print(t)
 
 
 def register(app: typer.Typer) -> None:

@@ -92,6 +92,43 @@ def _write_sequence(job: tuple[Path, int, Any, int, bool, int]) -> str:
     return name
 
 
+def _write_pair(job: tuple[Path, int, Any, int, str]) -> str:
+    """Render and write pair ``index`` in the pair-folder layout of ``rsfix eval --pairs``.
+
+    ``job`` = (out folder, pair index, SynthConfig, run seed, folder prefix); pair i is
+    ``render_pair(seed + i)`` (so ``--seed 2147483648 --textures val`` gives exactly ``rsfix
+    eval --synth-val``'s pairs). Written into a hidden folder and renamed when complete.
+    """
+    import json
+    import shutil
+
+    import cv2
+
+    from rsfix.data.synth import render_pair
+
+    out, index, cfg, run_seed, prefix = job
+    cv2.setNumThreads(1)
+    name = f"{prefix}-{index:04d}"
+    partial = out / f".{name}.partial"
+    shutil.rmtree(partial, ignore_errors=True)
+    partial.mkdir(parents=True)
+    try:
+        pair = render_pair(run_seed + index, cfg)
+        images = {"rs_0": pair["rs"][0], "rs_1": pair["rs"][1], "gs_first": pair["gs_f"], "gs_middle": pair["gs_m"]}
+        for key, image in images.items():
+            if not cv2.imwrite(str(partial / f"{key}.png"), _to_png(image)):
+                raise OSError(f"cannot write {partial / key}.png")
+        meta = {**pair["meta"], "width": cfg.width, "height": cfg.height, "generator": "rsfix synth --layout pairs"}
+        (partial / "meta.json").write_text(json.dumps(meta, indent=1, default=str))
+        final = out / name
+        if final.exists():
+            shutil.rmtree(final)
+        partial.rename(final)
+    finally:
+        shutil.rmtree(partial, ignore_errors=True)
+    return name
+
+
 def synth_command(
     out: Annotated[Path, typer.Argument(help="Output folder (created; must be empty unless --force).")],
     sequences: Annotated[int, typer.Option("--sequences", "-n", help="Number of sequences.")] = 10,
@@ -106,6 +143,7 @@ def synth_command(
     seed: Annotated[int, typer.Option("--seed", help="Run seed; sequence i uses a seed derived from (seed, i).")] = 0,
     workers: Annotated[int, typer.Option("--workers", "-j", help="Parallel worker processes (over sequences).")] = 1,
     flows: Annotated[bool, typer.Option("--flows", help="Also write ground-truth undistortion flows (%04d_flow.npz).")] = False,
+    layout: Annotated[str, typer.Option("--layout", help="carla: sequences seq_NNNN/ (Carla-RS layout); pairs: pair folders synth-NNNN/ with rs_0.png, rs_1.png, gs_first.png, gs_middle.png, as rsfix eval --pairs reads (--sequences pairs; pair i is seed + i).")] = "carla",
     force: Annotated[bool, typer.Option("--force", help="Write into a non-empty folder, replacing its seq_* folders.")] = False,
 ) -> None:
     """Simulate rolling-shutter sequences with exact ground truth, in the Carla-RS layout."""
@@ -117,6 +155,8 @@ def synth_command(
         fail(f"--textures must be one of {', '.join(TEXTURE_CHOICES)}, got {textures!r}")
     if realism not in REALISM_CHOICES:
         fail(f"--realism must be one of {', '.join(REALISM_CHOICES)}, got {realism!r}")
+    if layout not in ("carla", "pairs"):
+        fail(f"--layout must be carla or pairs, got {layout!r}")
     if sequences < 1 or frames < 2 or workers < 1:
         fail("--sequences and --workers must be >= 1 and --frames >= 2")
     if width < 8 or height < 8:
@@ -146,25 +186,29 @@ def synth_command(
     cfg = SynthConfig(width=width, height=height, gamma=gamma_value, motion=motion, scene=scene, textures=textures, realism=realism)
     out.mkdir(parents=True, exist_ok=True)
     if force:
-        for old in out.glob("seq_*"):
+        for old in (*out.glob("seq_*"), *out.glob("synth-*")):
             if (old / "meta.json").is_file():
                 shutil.rmtree(old)
-    jobs = [(out, i, cfg, frames, flows, seed) for i in range(sequences)]
-    bar = tqdm(total=sequences, desc="synth", unit="seq", file=sys.stderr)
+    if layout == "pairs":
+        work, jobs = _write_pair, [(out, i, cfg, seed, "synth") for i in range(sequences)]
+    else:
+        work, jobs = _write_sequence, [(out, i, cfg, frames, flows, seed) for i in range(sequences)]
+    bar = tqdm(total=sequences, desc="synth", unit="pair" if layout == "pairs" else "seq", file=sys.stderr)
     try:
         if workers == 1:
             for job in jobs:
-                _write_sequence(job)
+                work(job)
                 bar.update(1)
         else:
             with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-                for _ in pool.map(_write_sequence, jobs):
+                for _ in pool.map(work, jobs):
                     bar.update(1)
     except OSError as e:
         fail(f"writing {out} failed: {e}")
     finally:
         bar.close()
-    typer.echo(f"wrote {sequences} sequences of {frames} frames ({width}x{height}) to {out}", err=True)
+    what = f"{sequences} pair folders" if layout == "pairs" else f"{sequences} sequences of {frames} frames"
+    typer.echo(f"wrote {what} ({width}x{height}) to {out}", err=True)
 
 
 def register(app: typer.Typer) -> None:

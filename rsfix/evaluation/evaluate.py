@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
@@ -73,7 +74,8 @@ def build_method(name: str, **options: Any) -> CorrectorMethod:
 
 @dataclass
 class PairScore:
-    """Scores of one method on one pair."""
+    """Scores of one method on one pair; ``subset``: the pair folder's prefix before ``-``
+    (``carla-01`` -> ``carla``), or "" for other samples."""
 
     pair: str
     method: str
@@ -81,6 +83,7 @@ class PairScore:
     psnr_masked: float
     ssim: float
     ssim_paper: float
+    subset: str = ""
 
 
 def score_pair(pred: np.ndarray, gt: np.ndarray, mask: np.ndarray | None) -> dict[str, float]:
@@ -120,9 +123,13 @@ def evaluate(samples: Iterable[dict[str, Any]], methods: Sequence[Method], limit
                 break
             gt = _hwc(sample["gs"])
             mask = sample["mask"][0].numpy() > 0.5 if "mask" in sample else None
+            name, subset = _name(sample, i), str((sample.get("meta") or {}).get("subset", ""))
             for m in methods:
                 s = score_pair(m.predict(sample["rs"]), gt, mask)
-                scores.append(PairScore(pair=_name(sample, i), method=m.name, **s))
+                scores.append(PairScore(pair=name, method=m.name, subset=subset, **s))
+            # Images another method made for this pair (e.g. a published network's outputs).
+            for ref, image in (sample.get("references") or {}).items():
+                scores.append(PairScore(pair=name, method=ref, subset=subset, **score_pair(image, gt, mask)))
             if bar is not None:
                 bar.update(1)
     finally:
@@ -144,14 +151,61 @@ def summarize(scores: Sequence[PairScore]) -> dict[str, dict[str, float]]:
     return out
 
 
-def synth_val_samples(n: int, width: int, height: int, motion: str, gamma: float = 1.0) -> Iterable[dict[str, Any]]:
-    """``n`` simulator pairs with the held-out textures ('val') and seeds no training run uses."""
+def synth_val_samples(n: int, width: int, height: int, motion: str, gamma: float = 1.0, realism: str = "clean",
+                      target: str = "first") -> Iterable[dict[str, Any]]:
+    """``n`` simulator pairs with the held-out textures ('val') and seeds no training run uses
+    (``render_pair(2**31 + i)``); ``realism``: a preset of :mod:`rsfix.data.realism`."""
     from rsfix.data.datasets import render_sample
     from rsfix.data.synth import SynthConfig
 
-    cfg = SynthConfig(width=width, height=height, gamma=gamma, motion=motion, textures="val")
+    cfg = SynthConfig(width=width, height=height, gamma=gamma, motion=motion, textures="val", realism=realism)
     for i in range(n):
-        yield render_sample(VAL_SEED_OFFSET + i, cfg)
+        yield render_sample(VAL_SEED_OFFSET + i, cfg, target)
+
+
+PAIR_IMAGES = ("rs_0.png", "rs_1.png", "gs_first.png", "gs_middle.png")
+
+
+def pair_folder_samples(root: str | Path, target: str = "first") -> Iterable[dict[str, Any]]:
+    """The pairs of a folder of pair folders (``rsfix eval --pairs``), in name order.
+
+    Each pair folder holds ``rs_0.png``, ``rs_1.png``, ``gs_first.png``, optionally
+    ``gs_middle.png``, and optionally other PNGs named ``<method>_<target>.png`` (e.g.
+    ``cvr_first.png``): another method's output, scored as a reference. Samples carry ``meta``
+    (``sequence``: the folder's name, ``subset``: its prefix before ``-``) and ``references``
+    ({method: HxWx3 float32 RGB [0, 1]}). ValueError (one line) for a folder that holds no pair
+    folder, or a pair folder without its images or of mixed sizes.
+    """
+    from rsfix.data.datasets import read_rgb
+
+    root = Path(root)
+    folders = sorted(p for p in root.iterdir() if p.is_dir() and (p / "rs_0.png").is_file()) if root.is_dir() else []
+    if not folders:
+        raise ValueError(f"{root}: no pair folders (each holding rs_0.png, rs_1.png, gs_{target}.png)")
+    for folder in folders:
+        truth = folder / f"gs_{target}.png"
+        missing = [p.name for p in (folder / "rs_1.png", truth) if not p.is_file()]
+        if missing:
+            raise ValueError(f"{folder}: no {', '.join(missing)}")
+        rs = torch.stack([read_rgb(folder / "rs_0.png"), read_rgb(folder / "rs_1.png")])
+        gs = read_rgb(truth)
+        if rs.shape[1:] != gs.shape:
+            raise ValueError(f"{folder}: the images differ in size")
+        refs = {}
+        for path in sorted(folder.glob(f"*_{target}.png")):
+            if path.name not in PAIR_IMAGES:
+                image = _hwc(read_rgb(path))
+                if image.shape != _hwc(gs).shape:
+                    raise ValueError(f"{path}: is {image.shape[1]}x{image.shape[0]}, not the pair's size")
+                refs[path.name[: -len(f"_{target}.png")]] = image
+        yield {"rs": rs, "gs": gs, "references": refs,
+               "meta": {"sequence": folder.name, "subset": folder.name.split("-")[0]}}
+
+
+def summarize_subsets(scores: Sequence[PairScore]) -> dict[str, dict[str, dict[str, float]]]:
+    """``summarize`` per subset (in order of appearance), when the scores have subsets."""
+    subsets = list(dict.fromkeys(s.subset for s in scores if s.subset))
+    return {sub: summarize([s for s in scores if s.subset == sub]) for sub in subsets}
 
 
 def folder_samples(root: str) -> Iterable[dict[str, Any]]:
