@@ -11,6 +11,7 @@ consistency and the two colour remaps, fuse = blend + inpainting of unseen borde
 
 Run:  PYTHONPATH=. python benchmarks/flow_method.py [--pairs 20] [--width 640 --height 480] [--motion wobble]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -66,18 +67,24 @@ def render_case(case: Case, pairs: int, width: int, height: int, seed0: int) -> 
     return [render_pair(seed0 + i, scfg) for i in range(pairs)]
 
 
-def run_case(case: Case, data: list[dict], preset: str, stride: int | None, motion: str = "constant") -> dict[str, float]:
+def run_case(
+    case: Case, data: list[dict], preset: str, stride: int | None, motion: str = "constant"
+) -> dict[str, float]:
     """Mean PSNRs of method and identity, and median stage timings, over the pairs ``data``."""
     cfg = FlowMethodConfig(readout=case.gamma, target=case.target, preset=preset, patch_stride=stride, motion=motion)
     dis = make_dis(preset, stride)
-    rows: dict[str, list[float]] = {k: [] for k in ("psnr", "psnr_mask", "id", "id_mask", "flow_ms", "motion_ms", "warp_ms", "fuse_ms", "total_ms")}
+    rows: dict[str, list[float]] = {
+        k: [] for k in ("psnr", "psnr_mask", "id", "id_mask", "flow_ms", "motion_ms", "warp_ms", "fuse_ms", "total_ms")
+    }
     for pair in data:
         gt = pair["gs_f"] if case.target == "first" else pair["gs_m"]
         mask = np.asarray(pair["mask"], bool)
         prev, cur = to_uint8(pair["rs"][0]), to_uint8(pair["rs"][1])
         t = Timings()
         start = time.perf_counter()
-        img = run_flow_method(prev, cur, cfg, dis, want_flow=False, timings=t).image.astype(np.float32) / np.float32(255.0)
+        img = run_flow_method(prev, cur, cfg, dis, want_flow=False, timings=t).image.astype(np.float32) / np.float32(
+            255.0
+        )
         rows["total_ms"].append((time.perf_counter() - start) * 1e3)
         cur_f = cur.astype(np.float32) / 255.0
         rows["psnr"].append(psnr(gt, img))
@@ -102,7 +109,9 @@ def save_figure(path: Path, case: Case, pair: dict, preset: str, stride: int | N
     cfg = FlowMethodConfig(readout=case.gamma, target=case.target, preset=preset, patch_stride=stride)
     gt = pair["gs_f"] if case.target == "first" else pair["gs_m"]
     cur = to_uint8(pair["rs"][1])
-    img = run_flow_method(to_uint8(pair["rs"][0]), cur, cfg, want_flow=False).image.astype(np.float32) / np.float32(255.0)
+    img = run_flow_method(to_uint8(pair["rs"][0]), cur, cfg, want_flow=False).image.astype(np.float32) / np.float32(
+        255.0
+    )
     err = np.repeat(np.clip(4.0 * np.abs(img - gt).mean(-1, keepdims=True), 0, 1), 3, -1)
     grid = np.concatenate([np.concatenate([cur / 255.0, gt], 1), np.concatenate([img, err], 1)], 0)
     h, w = gt.shape[:2]
@@ -118,11 +127,21 @@ def main() -> None:
     ap.add_argument("--height", type=int, default=480)
     ap.add_argument("--seed", type=int, default=1000, help="first simulator seed")
     ap.add_argument("--preset", default=FlowMethodConfig().preset, choices=list(PRESETS))
-    ap.add_argument("--stride", type=int, default=FlowMethodConfig().patch_stride, help="DIS patch stride (0: the preset's own)")
-    ap.add_argument("--presets", action="store_true", help="also compare all DIS presets (own stride and --stride) on the 'smooth' case")
-    ap.add_argument("--motion", default="constant", choices=["constant", "wobble"], help="motion model (wobble: --method wobble)")
+    ap.add_argument(
+        "--stride", type=int, default=FlowMethodConfig().patch_stride, help="DIS patch stride (0: the preset's own)"
+    )
+    ap.add_argument(
+        "--presets",
+        action="store_true",
+        help="also compare all DIS presets (own stride and --stride) on the 'smooth' case",
+    )
+    ap.add_argument(
+        "--motion", default="constant", choices=["constant", "wobble"], help="motion model (wobble: --method wobble)"
+    )
     ap.add_argument("--json", action="store_true", help="print JSON instead of a Markdown table")
-    ap.add_argument("--figures", type=Path, help="save the pictures of docs/flow-method.md (median and worst pairs) in this folder")
+    ap.add_argument(
+        "--figures", type=Path, help="save the pictures of docs/flow-method.md (median and worst pairs) in this folder"
+    )
     args = ap.parse_args()
     stride = args.stride or None
 
@@ -139,25 +158,50 @@ def main() -> None:
             order = np.argsort(results[case.name]["per_pair_mask"])
             for label in FIGURES[case.name]:
                 idx = order[0] if label == "worst" else order[len(order) // 2]
-                save_figure(args.figures / f"flow-{case.name.replace(', ', '-').replace(' ', '-')}-{label}.png", case, data[idx], args.preset, stride)
+                save_figure(
+                    args.figures / f"flow-{case.name.replace(', ', '-').replace(' ', '-')}-{label}.png",
+                    case,
+                    data[idx],
+                    args.preset,
+                    stride,
+                )
         del data
     for r in (*results.values(), *presets.values()):
         r.pop("per_pair_mask")
     if args.json:
         print(json.dumps({"cases": results, "presets": presets}, indent=2))
         return
-    print(f"{args.pairs} pairs, {args.width}x{args.height}, preset {args.preset}, patch stride {stride or 'preset'}, "
-          f"motion model {args.motion}, scene planes, textures val\n")
-    print("| case | method PSNR (mask) | worst pair (mask) | identity PSNR (mask) | flow ms | motion ms | warp ms | fuse ms | total ms | pairs/s |")
+    print(
+        f"{args.pairs} pairs, {args.width}x{args.height}, preset {args.preset}, patch stride {stride or 'preset'}, "
+        f"motion model {args.motion}, scene planes, textures val\n"
+    )
+    print(
+        (
+            "| case | method PSNR (mask) | worst pair (mask) | identity PSNR (mask) | flow ms | motion ms | warp ms "
+            "| fuse ms | total ms | pairs/s |"
+        )
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for name, r in results.items():
-        print(f"| {name} | {r['psnr']:.2f} ({r['psnr_mask']:.2f}) | {r['min_psnr_mask']:.2f} | {r['id']:.2f} ({r['id_mask']:.2f}) | "
-              f"{r['flow_ms']:.1f} | {r['motion_ms']:.1f} | {r['warp_ms']:.1f} | {r['fuse_ms']:.1f} | {r['total_ms']:.1f} | {1e3 / r['total_ms']:.1f} |")
+        print(
+            (
+                f"| {name} | {r['psnr']:.2f} ({r['psnr_mask']:.2f}) | {r['min_psnr_mask']:.2f} | {r['id']:.2f} "
+                f"({r['id_mask']:.2f}) | "
+            )(
+                f"{r['flow_ms']:.1f} | {r['motion_ms']:.1f} | {r['warp_ms']:.1f} | {r['fuse_ms']:.1f} | "
+                f"{r['total_ms']:.1f} | {1e3 / r['total_ms']:.1f} |"
+            )
+        )
     if presets:
         print("\n| DIS preset (smooth) | method PSNR (mask) | flow ms | total ms | pairs/s |")
         print("|---|---|---|---|---|")
         for name, r in presets.items():
-            print(f"| {name} | {r['psnr']:.2f} ({r['psnr_mask']:.2f}) | {r['flow_ms']:.1f} | {r['total_ms']:.1f} | {1e3 / r['total_ms']:.1f} |")
+            print(
+                (
+                    f"| {name} | {r['psnr']:.2f} ({r['psnr_mask']:.2f}) | {r['flow_ms']:.1f} | {r['total_ms']:.1f} | "
+                    f"{1e3 / r['total_ms']:.1f} |"
+                )
+            )
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ checkpoint mapping; input: the golden RS pair resized to the benchmark size.
     PYTHONPATH=. .venv/bin/python benchmarks/inference.py --quick    # 640x480, 3 rounds
     PYTHONPATH=. .venv/bin/python benchmarks/inference.py --json out.json
 """
+
 from __future__ import annotations
 
 import argparse
@@ -77,8 +78,14 @@ def _worker(config: str, width: int, height: int, batch: int, compile_: bool, th
         cfg = InferenceConfig(dev, select_precision("auto", dev), channels_last=True, compile=compile_)
     runner = SUNetRunner(model, cfg)
     pair = [
-        F.interpolate(torch.from_numpy(iio.imread(FIXTURES / f"rs_{i}.png")).permute(2, 0, 1)[None].float() / 255,
-                      size=(height, width), mode="bilinear", align_corners=False).clamp(0, 1).repeat(batch, 1, 1, 1)
+        F.interpolate(
+            torch.from_numpy(iio.imread(FIXTURES / f"rs_{i}.png")).permute(2, 0, 1)[None].float() / 255,
+            size=(height, width),
+            mode="bilinear",
+            align_corners=False,
+        )
+        .clamp(0, 1)
+        .repeat(batch, 1, 1, 1)
         for i in (0, 1)
     ]
     sync = torch.cuda.synchronize if cfg.device.type == "cuda" else (lambda: None)
@@ -115,8 +122,21 @@ def _worker(config: str, width: int, height: int, batch: int, compile_: bool, th
 class Worker:
     """One configuration in a subprocess, driven one pair at a time."""
 
-    def __init__(self, config: str, width: int, height: int, batch: int = 1, compile_: bool = False, threads: int = 0) -> None:
-        args = [sys.executable, __file__, "--worker", config, "--size", f"{width}x{height}", "--batch", str(batch), "--threads", str(threads)]
+    def __init__(
+        self, config: str, width: int, height: int, batch: int = 1, compile_: bool = False, threads: int = 0
+    ) -> None:
+        args = [
+            sys.executable,
+            __file__,
+            "--worker",
+            config,
+            "--size",
+            f"{width}x{height}",
+            "--batch",
+            str(batch),
+            "--threads",
+            str(threads),
+        ]
         if compile_:
             args.append("--compile")
         env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
@@ -179,7 +199,10 @@ def bench_size(width: int, height: int, rounds: int, compile_: bool, tmp: Path, 
     if torch.cuda.is_available():
         configs.append(("gpu-batch1", "gpu", 1))
         configs.append(("gpu-auto-batch", "gpu", auto_batch(width, height)))
-    workers = {name: Worker(kind, width, height, batch, compile_ and kind != "fp32-reference", threads) for name, kind, batch in configs}
+    workers = {
+        name: Worker(kind, width, height, batch, compile_ and kind != "fp32-reference", threads)
+        for name, kind, batch in configs
+    }
     times: dict[str, list[dict]] = {name: [] for name in workers}
     try:
         for _ in range(rounds):  # interleaved: every round runs a burst of each configuration
@@ -190,13 +213,21 @@ def bench_size(width: int, height: int, rounds: int, compile_: bool, tmp: Path, 
             path = str(tmp / f"{name}-{width}x{height}.npy")
             w.ask(f"save {path}")
             wall = statistics.median(x for t in times[name] for x in t["wall"])
-            rows.append({
-                "config": name, "size": f"{width}x{height}", "batch": w.batch, "precision": w.info["precision"],
-                "median_wall_s_per_batch": wall, "pairs_per_s": w.batch / wall,
-                "median_cpu_s_per_batch": statistics.median(x for t in times[name] for x in t["cpu"]),
-                "timed_pairs": sum(len(t["wall"]) for t in times[name]),
-                "first_call_s": w.info["first_call_s"], "peak_rss_mib": w.ask("rss")["rss_mib"], "output": path,
-            })
+            rows.append(
+                {
+                    "config": name,
+                    "size": f"{width}x{height}",
+                    "batch": w.batch,
+                    "precision": w.info["precision"],
+                    "median_wall_s_per_batch": wall,
+                    "pairs_per_s": w.batch / wall,
+                    "median_cpu_s_per_batch": statistics.median(x for t in times[name] for x in t["cpu"]),
+                    "timed_pairs": sum(len(t["wall"]) for t in times[name]),
+                    "first_call_s": w.info["first_call_s"],
+                    "peak_rss_mib": w.ask("rss")["rss_mib"],
+                    "output": path,
+                }
+            )
     finally:
         for w in workers.values():
             w.close()
@@ -208,13 +239,21 @@ def bench_size(width: int, height: int, rounds: int, compile_: bool, tmp: Path, 
 
 
 def print_table(rows: list[dict], cuda: bool, file=sys.stdout) -> None:
-    head = f"{'config':<16} {'size':>9} {'batch':>5} {'prec':>5} {'pairs/s':>8} {'s/pair':>7} {'cpu s':>7} {'speedup':>8} {'PSNR dB':>8} {'RSS MiB':>8} {'pairs':>5}"
+    head = (
+        f"{'config':<16} {'size':>9} {'batch':>5} {'prec':>5} {'pairs/s':>8} {'s/pair':>7} {'cpu s':>7} "
+        f"{'speedup':>8} {'PSNR dB':>8} {'RSS MiB':>8} {'pairs':>5}"
+    )
     print(head, file=file)
     print("-" * len(head), file=file)
     for r in rows:
-        print(f"{r['config']:<16} {r['size']:>9} {r['batch']:>5} {r['precision']:>5} {r['pairs_per_s']:>8.2f} "
-              f"{r['median_wall_s_per_batch'] / r['batch']:>7.3f} {r['median_cpu_s_per_batch']:>7.2f} "
-              f"{r['speedup_vs_reference']:>7.2f}x {r['psnr_vs_reference_db']:>8.2f} {r['peak_rss_mib']:>8.0f} {r['timed_pairs']:>5}", file=file)
+        print(
+            f"{r['config']:<16} {r['size']:>9} {r['batch']:>5} {r['precision']:>5} {r['pairs_per_s']:>8.2f} "
+            f"{r['median_wall_s_per_batch'] / r['batch']:>7.3f} {r['median_cpu_s_per_batch']:>7.2f} "(
+                f"{r['speedup_vs_reference']:>7.2f}x {r['psnr_vs_reference_db']:>8.2f} {r['peak_rss_mib']:>8.0f} "
+                f"{r['timed_pairs']:>5}"
+            ),
+            file=file,
+        )
     if not cuda:
         print("GPU: no CUDA on this machine; GPU rows skipped.", file=file)
 
@@ -222,10 +261,14 @@ def print_table(rows: list[dict], cuda: bool, file=sys.stdout) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="640x480 only, 3 rounds")
-    parser.add_argument("--rounds", type=int, default=None, help="timed pairs per configuration (default 5; 3 with --quick)")
+    parser.add_argument(
+        "--rounds", type=int, default=None, help="timed pairs per configuration (default 5; 3 with --quick)"
+    )
     parser.add_argument("--sizes", default=None, help="comma-separated WxH list (default 640x480,1280x720)")
     parser.add_argument("--compile", action="store_true", help="torch.compile the optimised paths (slow first call)")
-    parser.add_argument("--threads", type=int, default=0, help="torch threads per worker (default 0: torch's default, = cores)")
+    parser.add_argument(
+        "--threads", type=int, default=0, help="torch threads per worker (default 0: torch's default, = cores)"
+    )
     parser.add_argument("--json", metavar="PATH", help="also write the results as JSON ('-' for stdout)")
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     parser.add_argument("--size", help=argparse.SUPPRESS)
@@ -241,8 +284,12 @@ def main(argv: list[str] | None = None) -> int:
     sizes = args.sizes or ("640x480" if args.quick else "640x480,1280x720")
     rounds = args.rounds or (3 if args.quick else 5)
     meta = {
-        "torch": torch.__version__, "threads": args.threads or torch.get_num_threads(), "cpu_capability": torch.backends.cpu.get_cpu_capability(),
-        "cuda": torch.cuda.is_available(), "rounds": rounds, "load_average": os.getloadavg(),
+        "torch": torch.__version__,
+        "threads": args.threads or torch.get_num_threads(),
+        "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+        "cuda": torch.cuda.is_available(),
+        "rounds": rounds,
+        "load_average": os.getloadavg(),
     }
     rows: list[dict] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -251,8 +298,16 @@ def main(argv: list[str] | None = None) -> int:
             rows += bench_size(w, h, rounds, args.compile, Path(tmp), args.threads)
     meta["load_average_after"] = os.getloadavg()
     out = sys.stderr if args.json == "-" else sys.stdout
-    print(f"torch {meta['torch']}, {meta['threads']} threads, {meta['cpu_capability']}, load avg {meta['load_average'][0]:.1f} -> "
-          f"{meta['load_average_after'][0]:.1f}; medians over {rounds} interleaved rounds of >= {BURST_S:.0f} s bursts (first pair of each burst dropped)", file=out)
+    print(
+        (
+            f"torch {meta['torch']}, {meta['threads']} threads, {meta['cpu_capability']}, load avg "
+            f"{meta['load_average'][0]:.1f} -> "
+        )(
+            f"{meta['load_average_after'][0]:.1f}; medians over {rounds} interleaved rounds of >= {BURST_S:.0f} s "
+            "bursts (first pair of each burst dropped)"
+        ),
+        file=out,
+    )
     print_table(rows, meta["cuda"], file=out)
     if args.json:
         text = json.dumps({"meta": meta, "results": rows}, indent=2)

@@ -12,6 +12,7 @@ Rounds alternate the thread counts (``--rounds``) because this VM drifts by +-10
     PYTHONPATH=. .venv/bin/python benchmarks/modules.py                  # 640x480, threads 1 and 2
     PYTHONPATH=. .venv/bin/python benchmarks/modules.py --threads 1 --passes 20
 """
+
 from __future__ import annotations
 
 import argparse
@@ -48,12 +49,20 @@ def _measure(width: int, height: int, passes: int) -> dict[str, float]:
     spent: dict[str, float] = collections.defaultdict(float)
     net = runner.net
     parts = [("encoder", net.encoder), ("refine", net.refine)]
-    parts += [(f"flow estimator 1/{16 >> li} (stream {s + 1})", est) for li, pair in enumerate(net.flow) for s, est in enumerate(pair)]
+    parts += [
+        (f"flow estimator 1/{16 >> li} (stream {s + 1})", est)
+        for li, pair in enumerate(net.flow)
+        for s, est in enumerate(pair)
+    ]
     parts += [(f"decoder 1/{8 >> i}", dec) for i, dec in enumerate(net.decoders)]
     for name, mod in parts:
         start: list[float] = []
         mod.register_forward_pre_hook(lambda m, i, start=start: start.append(time.perf_counter()))
-        mod.register_forward_hook(lambda m, i, o, name=name, start=start: spent.__setitem__(name, spent[name] + time.perf_counter() - start.pop()))
+        mod.register_forward_hook(
+            lambda m, i, o, name=name, start=start: spent.__setitem__(
+                name, spent[name] + time.perf_counter() - start.pop()
+            )
+        )
 
     def timed(fn: Callable[..., Any], label: str) -> Callable[..., Any]:
         def call(*args: Any, **kwargs: Any) -> Any:
@@ -61,11 +70,22 @@ def _measure(width: int, height: int, passes: int) -> dict[str, float]:
             out = fn(*args, **kwargs)
             spent[f"{label} at width {args[0].shape[-1]}"] += time.perf_counter() - t
             return out
+
         return call
 
-    runner.ops = dataclasses.replace(runner.ops, splat=timed(runner.ops.splat, "splat"), cost_pair=timed(runner.ops.cost_pair, "cost volumes"))
-    pair = [F.interpolate(torch.from_numpy(iio.imread(ROOT / "tests" / "fixtures" / f"rs_{i}.png")).permute(2, 0, 1)[None].float() / 255,
-                          size=(height, width), mode="bilinear", align_corners=False).clamp(0, 1) for i in (0, 1)]
+    runner.ops = dataclasses.replace(
+        runner.ops, splat=timed(runner.ops.splat, "splat"), cost_pair=timed(runner.ops.cost_pair, "cost volumes")
+    )
+    pair = [
+        F.interpolate(
+            torch.from_numpy(iio.imread(ROOT / "tests" / "fixtures" / f"rs_{i}.png")).permute(2, 0, 1)[None].float()
+            / 255,
+            size=(height, width),
+            mode="bilinear",
+            align_corners=False,
+        ).clamp(0, 1)
+        for i in (0, 1)
+    ]
     for _ in range(3):
         runner(*pair)
     spent.clear()
@@ -98,7 +118,17 @@ def main() -> None:
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     for _ in range(a.rounds):
         for t in a.threads:
-            cmd = [sys.executable, __file__, "--worker", "--size", a.size, "--threads", str(t), "--passes", str(a.passes)]
+            cmd = [
+                sys.executable,
+                __file__,
+                "--worker",
+                "--size",
+                a.size,
+                "--threads",
+                str(t),
+                "--passes",
+                str(a.passes),
+            ]
             runs[t].append(json.loads(subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout))
     mean = {t: {k: sum(r[k] for r in rs) / len(rs) for k in rs[0]} for t, rs in runs.items()}
     keys = sorted(mean[a.threads[0]], key=lambda k: (k == "pass", k == "rest", -mean[a.threads[0]][k]))

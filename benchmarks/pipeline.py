@@ -10,6 +10,7 @@ measurement (``os.wait4`` gives that child's own peak RSS) and reads its ``--jso
     python benchmarks/pipeline.py                     # flow method, 100 vs 1000 frames
     python benchmarks/pipeline.py --method sunet --weights W.safetensors --frames 30 300
 """
+
 from __future__ import annotations
 
 import argparse
@@ -27,8 +28,27 @@ import imageio_ffmpeg
 def make_clip(path: Path, frames: int, size: str) -> None:
     """A moving, textured 30000/1001 fps H.264 clip (ffmpeg's mandelbrot zoom plus a pan)."""
     subprocess.run(
-        [imageio_ffmpeg.get_ffmpeg_exe(), "-v", "error", "-y", "-f", "lavfi", "-i", f"mandelbrot=size={size}:rate=30000/1001",
-         "-vf", "scroll=horizontal=0.004", "-frames:v", str(frames), "-c:v", "libx264", "-crf", "18", "-pix_fmt", "yuv420p", str(path)],
+        [
+            imageio_ffmpeg.get_ffmpeg_exe(),
+            "-v",
+            "error",
+            "-y",
+            "-f",
+            "lavfi",
+            "-i",
+            f"mandelbrot=size={size}:rate=30000/1001",
+            "-vf",
+            "scroll=horizontal=0.004",
+            "-frames:v",
+            str(frames),
+            "-c:v",
+            "libx264",
+            "-crf",
+            "18",
+            "-pix_fmt",
+            "yuv420p",
+            str(path),
+        ],
         check=True,
     )
 
@@ -36,7 +56,11 @@ def make_clip(path: Path, frames: int, size: str) -> None:
 def run_cli(args: list[str]) -> tuple[dict, float, float]:
     """Run ``rsfix`` with ``args``; return (its JSON summary, wall seconds, peak RSS MiB)."""
     t = time.perf_counter()
-    p = subprocess.Popen([sys.executable, "-m", "rsfix", *args, "--json", "--force", "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "rsfix", *args, "--json", "--force", "-q"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     out, err = p.stdout.read(), p.stderr.read()  # type: ignore[union-attr]
     _, status, usage = os.wait4(p.pid, 0)
     wall = time.perf_counter() - t
@@ -60,18 +84,48 @@ def main() -> None:
         for n in args.frames:
             clip = Path(tmp) / f"clip{n}.mp4"
             make_clip(clip, n, args.size)
-            extra = ["--method", args.method, "--preset", args.preset] + (["--weights", args.weights] if args.weights else [])
-            runs = [run_cli(["correct", str(clip), "-o", str(Path(tmp) / "out.mp4"), *extra]) for _ in range(args.repeat)]
+            extra = ["--method", args.method, "--preset", args.preset] + (
+                ["--weights", args.weights] if args.weights else []
+            )
+            runs = [
+                run_cli(["correct", str(clip), "-o", str(Path(tmp) / "out.mp4"), *extra]) for _ in range(args.repeat)
+            ]
             runs.sort(key=lambda r: r[1])
             summary, wall, rss = runs[len(runs) // 2]
             busy = summary["busy_seconds"]
-            rows.append({"frames": n, "size": args.size, "method": args.method, "fps_pipeline": summary["fps"],
-                         "fps_command": n / wall, "wall_s": wall, "pipeline_s": summary["seconds"], "peak_rss_mib": rss, **{f"{k}_s": v for k, v in busy.items()}})
-    print(f"{'frames':>6} {'fps (pipeline)':>14} {'fps (command)':>13} {'decode s':>9} {'compute s':>9} {'encode s':>9} {'peak RSS MiB':>12}")
+            rows.append(
+                {
+                    "frames": n,
+                    "size": args.size,
+                    "method": args.method,
+                    "fps_pipeline": summary["fps"],
+                    "fps_command": n / wall,
+                    "wall_s": wall,
+                    "pipeline_s": summary["seconds"],
+                    "peak_rss_mib": rss,
+                    **{f"{k}_s": v for k, v in busy.items()},
+                }
+            )
+    print(
+        (
+            f"{'frames':>6} {'fps (pipeline)':>14} {'fps (command)':>13} {'decode s':>9} {'compute s':>9} "
+            f"{'encode s':>9} {'peak RSS MiB':>12}"
+        )
+    )
     for r in rows:
-        print(f"{r['frames']:>6} {r['fps_pipeline']:>14.2f} {r['fps_command']:>13.2f} {r['decode_s']:>9.2f} {r['compute_s']:>9.2f} {r['encode_s']:>9.2f} {r['peak_rss_mib']:>12.0f}")
+        print(
+            (
+                f"{r['frames']:>6} {r['fps_pipeline']:>14.2f} {r['fps_command']:>13.2f} {r['decode_s']:>9.2f} "
+                f"{r['compute_s']:>9.2f} {r['encode_s']:>9.2f} {r['peak_rss_mib']:>12.0f}"
+            )
+        )
     if len(rows) >= 2:
-        print(f"peak RSS ratio {rows[-1]['frames']} vs {rows[0]['frames']} frames: {rows[-1]['peak_rss_mib'] / rows[0]['peak_rss_mib']:.3f}")
+        print(
+            (
+                f"peak RSS ratio {rows[-1]['frames']} vs {rows[0]['frames']} frames: "
+                f"{rows[-1]['peak_rss_mib'] / rows[0]['peak_rss_mib']:.3f}"
+            )
+        )
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2))
 

@@ -13,14 +13,26 @@ Python API (frames are HxWx3 uint8 RGB numpy arrays, top-to-bottom scan)::
 
 Heavy modules load on first use, so ``import rsfix`` stays cheap.
 """
+
 from __future__ import annotations
 
 from typing import Any
 
 from rsfix._version import __version__
 
-__all__ = ["__version__", "build_corrector", "method_names", "load_model", "SUNetPredictor", "FlowCorrector",
-           "FlowMethodConfig", "correct_frames", "Correction", "Corrector", "Scan"]
+__all__ = [
+    "__version__",
+    "build_corrector",
+    "method_names",
+    "load_model",
+    "SUNetPredictor",
+    "FlowCorrector",
+    "FlowMethodConfig",
+    "correct_frames",
+    "Correction",
+    "Corrector",
+    "Scan",
+]
 
 _LAZY = {
     "build_corrector": "rsfix.methods.registry",

@@ -3,6 +3,7 @@
 The command line (typer, rich) is imported inside :func:`main`, so that a Ctrl-C while it
 loads ends with exit 130 and one line, not a traceback.
 """
+
 from __future__ import annotations
 
 import sys

@@ -3,6 +3,7 @@
     python scripts/before_after.py samples/rs_sample.mp4 demo-out/corrected.mp4 \
         --truth samples/gs_sample.mp4 -o demo-out/before_after.png
 """
+
 from __future__ import annotations
 
 import argparse

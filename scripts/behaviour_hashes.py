@@ -19,6 +19,7 @@ Video outputs are hashed by their decoded RGB frames (not their bytes, which car
 encoder's and container's version strings); image folders by their decoded pixels and raw
 flows. The hash is sha256 over the frames in order.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -37,8 +38,9 @@ METHODS = ("flow", "wobble", "sunet", "hybrid")
 
 
 def _run(args: list[str]) -> str:
-    p = subprocess.run([*RSFIX, *args], capture_output=True, text=True, cwd=ROOT,
-                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    p = subprocess.run(
+        [*RSFIX, *args], capture_output=True, text=True, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)}
+    )
     if p.returncode != 0:
         raise SystemExit(f"rsfix {' '.join(args)} failed: {p.stderr.strip()}")
     return p.stdout
@@ -123,14 +125,50 @@ def main() -> None:
             _sim_folder(src, w, h)
             for m in METHODS if not tag else ("flow", "wobble"):
                 dst = tmp / f"f-{m}{tag}"
-                _run(["frames", str(src), "-o", str(dst), "-m", m, "-q", "--save-flow", "--raw-flow",
-                      "--flow-dir", str(tmp / f"flows-{m}{tag}"), *extra.get(m, [])])
+                _run(
+                    [
+                        "frames",
+                        str(src),
+                        "-o",
+                        str(dst),
+                        "-m",
+                        m,
+                        "-q",
+                        "--save-flow",
+                        "--raw-flow",
+                        "--flow-dir",
+                        str(tmp / f"flows-{m}{tag}"),
+                        *extra.get(m, []),
+                    ]
+                )
                 out[f"frames/{m}{tag}"] = _folder_hash(dst)
                 out[f"flows/{m}{tag}"] = _folder_hash(tmp / f"flows-{m}{tag}")
         shipped = ROOT / "weights" / "rsfix-sunet-synth.safetensors"
-        ev = json.loads(_run(["eval", "-m", "flow", "-m", "wobble", "-m", "sunet", "-m", "hybrid", "--weights",
-                              str(shipped), "--hybrid-weights", str(hybrid), "--synth-val", "3", "--motion",
-                              "vibration", "--json", "-q"]))
+        ev = json.loads(
+            _run(
+                [
+                    "eval",
+                    "-m",
+                    "flow",
+                    "-m",
+                    "wobble",
+                    "-m",
+                    "sunet",
+                    "-m",
+                    "hybrid",
+                    "--weights",
+                    str(shipped),
+                    "--hybrid-weights",
+                    str(hybrid),
+                    "--synth-val",
+                    "3",
+                    "--motion",
+                    "vibration",
+                    "--json",
+                    "-q",
+                ]
+            )
+        )
         out["eval"] = {m: {k: round(v, 6) for k, v in r.items()} for m, r in ev["methods"].items()}
     print(json.dumps(out, indent=1))
 

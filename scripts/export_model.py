@@ -10,6 +10,7 @@ rsfix's validation set (weights/README.md), else ``flow``. The training metadata
 source file (data, steps, samples) is kept; ``--eval-json`` files (``rsfix eval --json``
 output) are stored as one compact summary string.
 """
+
 from __future__ import annotations
 
 import argparse

@@ -7,6 +7,7 @@ frames (first scanline of each frame), for before/after pictures.
 
     python scripts/make_sample.py
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -20,7 +21,13 @@ OUT = Path(__file__).resolve().parents[1] / "samples"
 def main() -> None:
     cfg = SynthConfig(width=480, height=320, gamma=1.0, scene="planes", textures="train", max_foreground=2)
     # A pan with a fast wobble: about 3 deg per frame of yaw plus 0.5 deg of jitter at 2.5 cycles per frame.
-    motion = Motion(omega=(0.004, 0.05, 0.006), velocity=(0.03, 0.0, 0.0), jitter_amp=0.009, jitter_freq=2.5, jitter_phase=(0.0, 1.3, 2.1))
+    motion = Motion(
+        omega=(0.004, 0.05, 0.006),
+        velocity=(0.03, 0.0, 0.0),
+        jitter_amp=0.009,
+        jitter_freq=2.5,
+        jitter_phase=(0.0, 1.3, 2.1),
+    )
     seq = render_sequence(seed=1, cfg=cfg, n_frames=24, motion=motion)
     from fractions import Fraction
 

@@ -19,6 +19,7 @@ RS frames rounded to uint8; PSNR by scikit-image, data_range 1, unmasked.
 
     PYTHONPATH=. .venv/bin/python scripts/oracle_row_correction.py --pairs 12 --size 320x240
 """
+
 from __future__ import annotations
 
 import argparse
@@ -38,7 +39,9 @@ from rsfix.methods.flow.method import (
 from rsfix.methods.flow.timing import target_time
 
 
-def flow_with_extra(prev: np.ndarray, cur: np.ndarray, cfg: FlowMethodConfig, dis: object, extra: list[np.ndarray]) -> np.ndarray:
+def flow_with_extra(
+    prev: np.ndarray, cur: np.ndarray, cfg: FlowMethodConfig, dis: object, extra: list[np.ndarray]
+) -> np.ndarray:
     """The flow method's HxWx3 float32 [0, 1] image of one uint8 pair with ``extra`` (per frame an
     HxWx2 float32 displacement in pixels) added to its undistortion flows (readout > 0)."""
     tau = target_time(cfg.target, cfg.readout, cfg.target_frame)
@@ -98,7 +101,10 @@ def main() -> None:
                 image = flow_with_extra(prev, cur, cfg, dis, extra)
                 scores[name].append(peak_signal_noise_ratio(d["gs_f"], image, data_range=1))
         m = {k: float(np.mean(v)) for k, v in scores.items()}
-        print(f"| {motion} | {a.pairs} | {m['flow']:.2f} | {m['shift']:.2f} | {m['affine']:.2f} | {m['exact']:.2f} |", flush=True)
+        print(
+            f"| {motion} | {a.pairs} | {m['flow']:.2f} | {m['shift']:.2f} | {m['affine']:.2f} | {m['exact']:.2f} |",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

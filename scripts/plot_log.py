@@ -8,6 +8,7 @@ Plots the weighted total, the full-resolution L1 (x20, as in the total), the flo
 log-scaled y, with a moving average; ``--vs`` draws runs side by side on linear axes.
 Drawn with OpenCV (always installed with rsfix).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -17,8 +18,12 @@ from pathlib import Path
 import numpy as np
 
 # (log key, legend, BGR colour); flow_zero = the EPE of all-zero flows on the same batch.
-SERIES = (("total", "total loss", (200, 60, 20)), ("recon_full", "full-res L1 x20", (30, 140, 30)),
-          ("flow", "flow EPE px", (20, 60, 200)), ("flow_zero", "zero-flow EPE px", (150, 150, 150)))
+SERIES = (
+    ("total", "total loss", (200, 60, 20)),
+    ("recon_full", "full-res L1 x20", (30, 140, 30)),
+    ("flow", "flow EPE px", (20, 60, 200)),
+    ("flow_zero", "zero-flow EPE px", (150, 150, 150)),
+)
 
 
 def read_log(path: Path) -> list[dict]:
@@ -42,8 +47,14 @@ def moving_average(y: np.ndarray, n: int) -> np.ndarray:
 RUN_COLOURS = ((200, 60, 20), (20, 60, 200), (30, 140, 30), (150, 60, 150))  # BGR per compared run
 
 
-def draw_panel(img: np.ndarray, box: tuple[int, int, int, int], curves: list[tuple[np.ndarray, np.ndarray, str, tuple[int, int, int]]],
-               title: str, zero_line: bool = False, log_y: bool = False) -> None:
+def draw_panel(
+    img: np.ndarray,
+    box: tuple[int, int, int, int],
+    curves: list[tuple[np.ndarray, np.ndarray, str, tuple[int, int, int]]],
+    title: str,
+    zero_line: bool = False,
+    log_y: bool = False,
+) -> None:
     """Line plot of ``curves`` (x, y, label, BGR) into ``img`` inside box (x0, y0, x1, y1);
     ``log_y``: logarithmic y axis with a grid line per decade (values <= 0 are clipped)."""
     import cv2
@@ -72,15 +83,35 @@ def draw_panel(img: np.ndarray, box: tuple[int, int, int, int], curves: list[tup
         cv2.line(img, (x0 + left, yy), (x1 - 10, yy), (230, 230, 230), 1)
         cv2.putText(img, text, (x0 + 2, yy + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (80, 80, 80), 1, cv2.LINE_AA)
     for v in np.linspace(xlo, xhi, 4):
-        cv2.putText(img, f"{int(v)}", (min(int(px(v)) - 15, x1 - 50), y1 - bottom + 16), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (80, 80, 80), 1, cv2.LINE_AA)
+        cv2.putText(
+            img,
+            f"{int(v)}",
+            (min(int(px(v)) - 15, x1 - 50), y1 - bottom + 16),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.38,
+            (80, 80, 80),
+            1,
+            cv2.LINE_AA,
+        )
     if zero_line:
         cv2.line(img, (x0 + left, int(py(0.0))), (x1 - 10, int(py(0.0))), (120, 120, 120), 1)
     for i, (cx, cy, label, bgr) in enumerate(curves):
         pts = np.stack([px(cx), py(cy)], 1).astype(np.int32)
         cv2.polylines(img, [pts], False, bgr, 2, cv2.LINE_AA)
-        cv2.putText(img, label, (x0 + left + 8, y0 + top + 18 + 16 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.42, bgr, 1, cv2.LINE_AA)
+        cv2.putText(
+            img, label, (x0 + left + 8, y0 + top + 18 + 16 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.42, bgr, 1, cv2.LINE_AA
+        )
     cv2.putText(img, title, (x0 + left, y0 + 20), cv2.FONT_HERSHEY_SIMPLEX, 0.48, (0, 0, 0), 1, cv2.LINE_AA)
-    cv2.putText(img, "training samples", ((x0 + x1) // 2 - 50, y1 - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1, cv2.LINE_AA)
+    cv2.putText(
+        img,
+        "training samples",
+        ((x0 + x1) // 2 - 50, y1 - 8),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        0.42,
+        (0, 0, 0),
+        1,
+        cv2.LINE_AA,
+    )
 
 
 def plot_run(log: Path, out: Path, smooth: int) -> None:
@@ -101,7 +132,9 @@ def plot_run(log: Path, out: Path, smooth: int) -> None:
         if (y > 0).any():
             curves.append((x[has], moving_average(y, smooth), label, bgr))
     img = np.full((450, 800, 3), 255, np.uint8)
-    draw_panel(img, (0, 0, 800, 450), curves, f"{log.parent.name}: {recs[-1]['step']} steps, {int(x[-1])} samples", log_y=True)
+    draw_panel(
+        img, (0, 0, 800, 450), curves, f"{log.parent.name}: {recs[-1]['step']} steps, {int(x[-1])} samples", log_y=True
+    )
     if not cv2.imwrite(str(out), img):
         raise SystemExit(f"cannot write {out}")
 
@@ -118,7 +151,9 @@ def plot_compare(logs: list[Path], out: Path, smooth: int, samples: int | None) 
             raise SystemExit(f"{log}: no records")
         x = np.array([r["samples"] for r in recs], float)
         colour = RUN_COLOURS[i % len(RUN_COLOURS)]
-        l1.append((x, moving_average(np.array([r["recon_full"] for r in recs], float), smooth), log.parent.name, colour))
+        l1.append(
+            (x, moving_average(np.array([r["recon_full"] for r in recs], float), smooth), log.parent.name, colour)
+        )
         with_flow = [r for r in recs if r.get("flow_zero", 0) > 0]
         if with_flow:
             xf = np.array([r["samples"] for r in with_flow], float)
@@ -137,9 +172,17 @@ def main() -> None:
     ap.add_argument("log", type=Path)
     ap.add_argument("png", type=Path)
     ap.add_argument("--smooth", type=int, default=25, help="moving-average length in log records")
-    ap.add_argument("--vs", type=Path, action="append", default=[], metavar="LOG",
-                    help="compare with this run (repeatable): two panels, one curve per run")
-    ap.add_argument("--samples", type=int, default=None, help="with --vs: only the first N training samples (same budget)")
+    ap.add_argument(
+        "--vs",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="LOG",
+        help="compare with this run (repeatable): two panels, one curve per run",
+    )
+    ap.add_argument(
+        "--samples", type=int, default=None, help="with --vs: only the first N training samples (same budget)"
+    )
     args = ap.parse_args()
     if args.vs:
         plot_compare([args.log, *args.vs], args.png, args.smooth, args.samples)

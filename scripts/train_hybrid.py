@@ -7,6 +7,7 @@ The training loop is :func:`rsfix.training.hybrid.train`; this script adds the v
 ``rsfix eval --synth-val``'s held-out pairs and the release rule (:func:`beats_flow`): weights
 are copied to ``weights/`` with ``auto_method=hybrid`` only when they beat the flow method.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -33,8 +34,9 @@ from rsfix.model.checkpoint import save_safetensors
 from rsfix.training.hybrid import HybridTrainConfig, train
 
 
-def validate(net: HybridNet, n: int = 20, width: int = 320, height: int = 240,
-             motions: tuple[str, ...] = ("smooth", "vibration")) -> dict[str, dict[str, dict[str, float]]]:
+def validate(
+    net: HybridNet, n: int = 20, width: int = 320, height: int = 240, motions: tuple[str, ...] = ("smooth", "vibration")
+) -> dict[str, dict[str, dict[str, float]]]:
     """Mean metrics of identity, flow and hybrid on ``n`` held-out pairs per motion.
 
     The pairs are ``rsfix eval --synth-val``'s (textures='val', seeds from 2**31), scored by
@@ -56,7 +58,9 @@ def beats_flow(val: dict[str, dict[str, dict[str, float]]], margin_db: float = 1
     return bool(ok)
 
 
-def export(run_dir: str = "runs/hybrid", val_pairs: int = 20, ship: str = "weights/rsfix-hybrid.safetensors") -> dict[str, Any]:
+def export(
+    run_dir: str = "runs/hybrid", val_pairs: int = 20, ship: str = "weights/rsfix-hybrid.safetensors"
+) -> dict[str, Any]:
     """Score ``run_dir/last.pt`` (its fp16-rounded weights, which are what ships) and write them.
 
     Always writes ``run_dir/rsfix-hybrid.safetensors``; also ``ship`` (with
@@ -75,7 +79,7 @@ def export(run_dir: str = "runs/hybrid", val_pairs: int = 20, ship: str = "weigh
         "model": MODEL_NAME,
         "widths": ",".join(str(c) for c in (24, 32, 48, 64)),
         "training_data": f"rsfix.data.synth render_pair, textures=train, motion={cfg.get('motion')}, "
-                         f"{cfg.get('width')}x{cfg.get('height')}, seeds sample_seed({cfg.get('seed')}, i)",
+        f"{cfg.get('width')}x{cfg.get('height')}, seeds sample_seed({cfg.get('seed')}, i)",
         "samples": str(cfg.get("samples")),
         "steps": str(state["step"]),
         "loss": str(cfg.get("loss")),
@@ -83,8 +87,12 @@ def export(run_dir: str = "runs/hybrid", val_pairs: int = 20, ship: str = "weigh
         "batch": str(cfg.get("batch")),
         "crop": f"{cfg.get('crop_w')}x{cfg.get('crop_h')}",
         "train_wall_min": f"{state['elapsed'] / 60:.1f}",
-        "val": json.dumps({m: {k: {q: round(x, 4) for q, x in r.items()} for k, r in v.items()} for m, v in val.items()}),
-        "val_protocol": f"rsfix eval --synth-val {val_pairs} at 320x240, textures=val, seeds 2**31+i, motions smooth and vibration",
+        "val": json.dumps(
+            {m: {k: {q: round(x, 4) for q, x in r.items()} for k, r in v.items()} for m, v in val.items()}
+        ),
+        "val_protocol": (
+            f"rsfix eval --synth-val {val_pairs} at 320x240, textures=val, seeds 2**31+i, motions smooth and vibration"
+        ),
         "readout": "1.0",
         "target": "first",
         "auto_method": "hybrid" if win else "flow",
@@ -94,13 +102,23 @@ def export(run_dir: str = "runs/hybrid", val_pairs: int = 20, ship: str = "weigh
     if win:
         Path(ship).parent.mkdir(parents=True, exist_ok=True)
         save_safetensors(state["model"], ship, dtype=torch.float16, **meta)
-    print(json.dumps({"val": val, "beats_flow": win, "wrote": [str(out)] + ([ship] if win else []),
-                      "val_s": round(time.time() - t0, 1)}, indent=1))
+    print(
+        json.dumps(
+            {
+                "val": val,
+                "beats_flow": win,
+                "wrote": [str(out)] + ([ship] if win else []),
+                "val_s": round(time.time() - t0, 1),
+            },
+            indent=1,
+        )
+    )
     return meta
 
 
 def main(argv: list[str] | None = None) -> None:
-    """``scripts/train_hybrid.py [--knob value ...]`` trains; ``... export [--run-dir D] [--val-pairs N]`` scores and writes weights."""
+    """``scripts/train_hybrid.py [--knob value ...]`` trains; ``... export [--run-dir D] [--val-pairs N]``
+    scores and writes weights."""
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["export"]:
         ap = argparse.ArgumentParser(prog="scripts/train_hybrid.py export")

@@ -1,4 +1,5 @@
 """Generate tiny test clips with the ffmpeg bundled by imageio-ffmpeg (argument lists only)."""
+
 from __future__ import annotations
 
 import subprocess

@@ -1,4 +1,5 @@
 """Official checkpoint loading, rsfix safetensors, and the errors for bad files."""
+
 from __future__ import annotations
 
 import json
@@ -26,7 +27,11 @@ def test_official_layout_maps_onto_every_parameter_and_drops_only_unused(officia
     # Nothing that the forward pass needs is dropped.
     assert not any(k.startswith(("encoder.", "resizeX2")) for k in info.dropped)
     assert all(
-        "_4." in k or "pred_im_1" in k or "resnet_block_1" in k or k.startswith("deconv2") or k.startswith("image_decoder_3.")
+        "_4." in k
+        or "pred_im_1" in k
+        or "resnet_block_1" in k
+        or k.startswith("deconv2")
+        or k.startswith("image_decoder_3.")
         for k in info.dropped
     )
 
@@ -52,9 +57,20 @@ def _save(obj: object, path: Path) -> Path:
     "make, message",
     [
         (lambda p: _save({"fc.weight": torch.zeros(2, 2)}, p / "x.pth"), "not a SUNet checkpoint"),
-        (lambda p: _save({k: v for k, v in official_layout_weights().items() if k != "resizeX2.weight"}, p / "x.pth"), "missing 1 official SUNet tensors: refine.weight"),
-        (lambda p: _save({**official_layout_weights(), "extra.weight": torch.zeros(1)}, p / "x.pth"), "unexpected tensors: extra.weight"),
-        (lambda p: _save({**official_layout_weights(), "resizeX2.weight": torch.zeros(3, 3, 5, 5)}, p / "x.pth"), "wrong tensor shapes: resizeX2.weight"),
+        (
+            lambda p: _save(
+                {k: v for k, v in official_layout_weights().items() if k != "resizeX2.weight"}, p / "x.pth"
+            ),
+            "missing 1 official SUNet tensors: refine.weight",
+        ),
+        (
+            lambda p: _save({**official_layout_weights(), "extra.weight": torch.zeros(1)}, p / "x.pth"),
+            "unexpected tensors: extra.weight",
+        ),
+        (
+            lambda p: _save({**official_layout_weights(), "resizeX2.weight": torch.zeros(3, 3, 5, 5)}, p / "x.pth"),
+            "wrong tensor shapes: resizeX2.weight",
+        ),
         (lambda p: _save([1, 2, 3], p / "x.pth"), "not a SUNet checkpoint"),
     ],
 )
@@ -109,7 +125,9 @@ def test_cli_bad_weights_is_one_line_exit_1(tmp_path: Path) -> None:
     assert "Traceback" not in r.output
 
 
-def test_safetensors_whose_header_length_starts_with_0x80_is_still_safetensors(official_weights_path: Path, tmp_path: Path) -> None:
+def test_safetensors_whose_header_length_starts_with_0x80_is_still_safetensors(
+    official_weights_path: Path, tmp_path: Path
+) -> None:
     # The first byte of a safetensors file is the low byte of its header length; 0x80 is also
     # the pickle protocol marker. Pad the metadata until that byte is 0x80.
     model, _ = load_sunet(official_weights_path)

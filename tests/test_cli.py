@@ -1,4 +1,5 @@
 """`rsfix correct` / `rsfix frames` end to end: real clips, pipelines, metadata and every bad input."""
+
 from __future__ import annotations
 
 import json
@@ -101,7 +102,13 @@ def test_odd_size_is_preserved_with_a_444_encoder(clips: dict[str, Path], tmp_pa
 
 def test_stdin_to_stdout_pipeline(clips: dict[str, Path], tmp_path: Path) -> None:
     data = clips["audio"].read_bytes()
-    p = subprocess.run([*RSFIX, "correct", "-", "-o", "-", "--method", "flow", "-q"], input=data, capture_output=True, env=ENV, timeout=120)
+    p = subprocess.run(
+        [*RSFIX, "correct", "-", "-o", "-", "--method", "flow", "-q"],
+        input=data,
+        capture_output=True,
+        env=ENV,
+        timeout=120,
+    )
     assert p.returncode == 0, p.stderr.decode()
     piped = tmp_path / "piped.mkv"
     piped.write_bytes(p.stdout)
@@ -126,11 +133,21 @@ def test_terminals_are_refused_for_video(clips: dict[str, Path], tmp_path: Path)
 
     leader, follower = pty.openpty()
     try:
-        p = subprocess.run([*RSFIX, "correct", "-", "-o", str(tmp_path / "o.mp4"), "--method", "flow"], stdin=follower,
-                           capture_output=True, env=ENV, timeout=60)
+        p = subprocess.run(
+            [*RSFIX, "correct", "-", "-o", str(tmp_path / "o.mp4"), "--method", "flow"],
+            stdin=follower,
+            capture_output=True,
+            env=ENV,
+            timeout=60,
+        )
         assert p.returncode == 1 and b"terminal" in p.stderr and p.stderr.count(b"\n") == 1
-        p = subprocess.run([*RSFIX, "correct", str(clips["silent"]), "-o", "-", "--method", "flow"], stdout=follower,
-                           stderr=subprocess.PIPE, env=ENV, timeout=60)
+        p = subprocess.run(
+            [*RSFIX, "correct", str(clips["silent"]), "-o", "-", "--method", "flow"],
+            stdout=follower,
+            stderr=subprocess.PIPE,
+            env=ENV,
+            timeout=60,
+        )
         assert p.returncode == 1 and b"terminal" in p.stderr and p.stderr.count(b"\n") == 1
     finally:
         os.close(leader)
@@ -139,7 +156,12 @@ def test_terminals_are_refused_for_video(clips: dict[str, Path], tmp_path: Path)
 
 
 def test_json_goes_to_stderr_when_stdout_carries_video(clips: dict[str, Path]) -> None:
-    p = subprocess.run([*RSFIX, "correct", str(clips["silent"]), "-o", "-", "--method", "flow", "--json"], capture_output=True, env=ENV, timeout=120)
+    p = subprocess.run(
+        [*RSFIX, "correct", str(clips["silent"]), "-o", "-", "--method", "flow", "--json"],
+        capture_output=True,
+        env=ENV,
+        timeout=120,
+    )
     assert p.returncode == 0
     assert json.loads(p.stderr)["frames"] == 8
     assert p.stdout[:4] == b"\x1a\x45\xdf\xa3"  # Matroska magic
@@ -179,9 +201,23 @@ def test_many_inputs_and_shards(clips: dict[str, Path], tmp_path: Path) -> None:
     assert sorted(outs[0] + outs[1]) == ["audio.mp4", "silent.mp4"] and all(len(o) == 1 for o in outs)
 
 
-def test_sunet_with_official_weights_and_frame_count(clips: dict[str, Path], official_weights_path: Path, tmp_path: Path) -> None:
+def test_sunet_with_official_weights_and_frame_count(
+    clips: dict[str, Path], official_weights_path: Path, tmp_path: Path
+) -> None:
     out = tmp_path / "sunet.mp4"
-    r = invoke("correct", str(clips["silent"]), "-o", str(out), "--method", "sunet", "--weights", str(official_weights_path), "--json", "--device", "cpu")
+    r = invoke(
+        "correct",
+        str(clips["silent"]),
+        "-o",
+        str(out),
+        "--method",
+        "sunet",
+        "--weights",
+        str(official_weights_path),
+        "--json",
+        "--device",
+        "cpu",
+    )
     assert r.exit_code == 0, r.output
     assert json.loads(r.stdout)["method"] == "sunet"
     assert len(decode(out)[0]) == 8
@@ -190,7 +226,10 @@ def test_sunet_with_official_weights_and_frame_count(clips: dict[str, Path], off
 def test_scan_direction_runs_and_keeps_size(clips: dict[str, Path], tmp_path: Path) -> None:
     for scan in ("bottom-to-top", "left-to-right", "right-to-left"):
         out = tmp_path / f"{scan}.mkv"
-        assert invoke("correct", str(clips["silent"]), "-o", str(out), "--method", "flow", "--scan", scan, "-q").exit_code == 0
+        assert (
+            invoke("correct", str(clips["silent"]), "-o", str(out), "--method", "flow", "--scan", scan, "-q").exit_code
+            == 0
+        )
         frames, _, _ = decode(out)
         assert frames[0].shape == (64, 96, 3) and len(frames) == 8
 
@@ -199,18 +238,24 @@ def test_scan_direction_runs_and_keeps_size(clips: dict[str, Path], tmp_path: Pa
 
 
 def test_missing_path(tmp_path: Path) -> None:
-    assert "no such file" in one_error_line(invoke("correct", str(tmp_path / "nope.mp4"), "-o", str(tmp_path / "o.mp4")))
+    assert "no such file" in one_error_line(
+        invoke("correct", str(tmp_path / "nope.mp4"), "-o", str(tmp_path / "o.mp4"))
+    )
 
 
 def test_folder_without_images(tmp_path: Path) -> None:
     (tmp_path / "empty").mkdir()
-    assert "no images" in one_error_line(invoke("frames", str(tmp_path / "empty"), "-o", str(tmp_path / "o"), "--method", "flow"))
+    assert "no images" in one_error_line(
+        invoke("frames", str(tmp_path / "empty"), "-o", str(tmp_path / "o"), "--method", "flow")
+    )
 
 
 def test_non_video_file(tmp_path: Path) -> None:
     bad = tmp_path / "notes.mp4"
     bad.write_text("not a video")
-    assert "not a video" in one_error_line(invoke("correct", str(bad), "-o", str(tmp_path / "o.mp4"), "--method", "flow"))
+    assert "not a video" in one_error_line(
+        invoke("correct", str(bad), "-o", str(tmp_path / "o.mp4"), "--method", "flow")
+    )
     assert not (tmp_path / "o.mp4").exists()
 
 
@@ -226,7 +271,9 @@ def test_truncated_video_says_how_far_it_read(clips: dict[str, Path], tmp_path: 
 
 
 def test_one_frame_input(clips: dict[str, Path], tmp_path: Path) -> None:
-    assert "two frames" in one_error_line(invoke("correct", str(clips["one"]), "-o", str(tmp_path / "o.mp4"), "--method", "flow"))
+    assert "two frames" in one_error_line(
+        invoke("correct", str(clips["one"]), "-o", str(tmp_path / "o.mp4"), "--method", "flow")
+    )
     assert not (tmp_path / "o.mp4").exists()
 
 
@@ -246,12 +293,16 @@ def test_existing_output_needs_force_and_input_is_refused_as_output(clips: dict[
     assert "--force" in one_error_line(invoke("correct", str(clips["silent"]), "-o", str(out), "--method", "flow"))
     assert out.read_bytes() == b"keep me"
     before = clips["silent"].read_bytes()
-    assert "overwrite the input" in one_error_line(invoke("correct", str(clips["silent"]), "-o", str(clips["silent"]), "--force", "--method", "flow"))
+    assert "overwrite the input" in one_error_line(
+        invoke("correct", str(clips["silent"]), "-o", str(clips["silent"]), "--force", "--method", "flow")
+    )
     assert clips["silent"].read_bytes() == before
 
 
 def test_unwritable_output(clips: dict[str, Path], tmp_path: Path) -> None:
-    assert "does not exist" in one_error_line(invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "no" / "dir" / "o.mp4"), "--method", "flow"))
+    assert "does not exist" in one_error_line(
+        invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "no" / "dir" / "o.mp4"), "--method", "flow")
+    )
 
 
 def test_bad_weights_file(clips: dict[str, Path], tmp_path: Path) -> None:
@@ -263,24 +314,52 @@ def test_bad_weights_file(clips: dict[str, Path], tmp_path: Path) -> None:
 
 @pytest.mark.skipif(torch.cuda.is_available(), reason="checks the error on machines without CUDA")
 def test_cuda_without_cuda(clips: dict[str, Path], official_weights_path: Path, tmp_path: Path) -> None:
-    line = one_error_line(invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "o.mp4"), "--weights", str(official_weights_path), "--device", "cuda"))
+    line = one_error_line(
+        invoke(
+            "correct",
+            str(clips["silent"]),
+            "-o",
+            str(tmp_path / "o.mp4"),
+            "--weights",
+            str(official_weights_path),
+            "--device",
+            "cuda",
+        )
+    )
     assert "cuda" in line.lower()
     # Every method checks the device, even those that run on the CPU anyway.
     for method in ("flow", "wobble"):
-        line = one_error_line(invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "o.mp4"), "-m", method, "--device", "cuda"))
+        line = one_error_line(
+            invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "o.mp4"), "-m", method, "--device", "cuda")
+        )
         assert "cuda" in line.lower()
-        assert "tpu" in one_error_line(invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "o.mp4"), "-m", method, "--device", "tpu"))
+        assert "tpu" in one_error_line(
+            invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "o.mp4"), "-m", method, "--device", "tpu")
+        )
     assert not (tmp_path / "o.mp4").exists()
 
 
 @pytest.mark.parametrize("shard", ["3", "2/2", "a/b", "-1/3", "0/0"])
 def test_malformed_shard(clips: dict[str, Path], tmp_path: Path, shard: str) -> None:
-    assert "--shard" in one_error_line(invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "d"), "--shard", shard, "--method", "flow"))
+    assert "--shard" in one_error_line(
+        invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "d"), "--shard", shard, "--method", "flow")
+    )
 
 
 def test_bad_knobs_are_refused(clips: dict[str, Path], tmp_path: Path) -> None:
-    assert "readout" in one_error_line(invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "o.mp4"), "--method", "flow", "--readout", "1.5")).lower()
-    assert "batch-size" in one_error_line(invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "o.mp4"), "--method", "flow", "--batch-size", "zero"))
+    assert (
+        "readout"
+        in one_error_line(
+            invoke(
+                "correct", str(clips["silent"]), "-o", str(tmp_path / "o.mp4"), "--method", "flow", "--readout", "1.5"
+            )
+        ).lower()
+    )
+    assert "batch-size" in one_error_line(
+        invoke(
+            "correct", str(clips["silent"]), "-o", str(tmp_path / "o.mp4"), "--method", "flow", "--batch-size", "zero"
+        )
+    )
 
 
 def test_version_is_instant_and_help_has_panels() -> None:
@@ -288,7 +367,10 @@ def test_version_is_instant_and_help_has_panels() -> None:
     assert p.returncode == 0 and p.stdout.startswith("rsfix ")
     # --version must not import torch (that is what makes it instant).
     probe_cmd = "import sys, rsfix.cli.main; print('torch' in sys.modules)"
-    assert subprocess.run([sys.executable, "-c", probe_cmd], capture_output=True, text=True, env=ENV).stdout.strip() == "False"
+    assert (
+        subprocess.run([sys.executable, "-c", probe_cmd], capture_output=True, text=True, env=ENV).stdout.strip()
+        == "False"
+    )
     r = invoke("correct", "--help")
     for panel in ("Method", "Compute", "Encoding", "Output and reporting"):
         assert panel in r.stdout
@@ -297,7 +379,9 @@ def test_version_is_instant_and_help_has_panels() -> None:
 def test_threads_option_sets_the_model_threads(clips: dict[str, Path], tmp_path: Path) -> None:
     before = torch.get_num_threads()
     try:
-        r = invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "t.mp4"), "--method", "flow", "--threads", "1", "-q")
+        r = invoke(
+            "correct", str(clips["silent"]), "-o", str(tmp_path / "t.mp4"), "--method", "flow", "--threads", "1", "-q"
+        )
         assert r.exit_code == 0, r.output
         assert torch.get_num_threads() == 1
         assert len(decode(tmp_path / "t.mp4")[0]) == 8
@@ -310,8 +394,12 @@ def _start_and_wait_for_output(clip: Path, out: Path) -> subprocess.Popen:
     under way), however long start-up takes on a loaded machine."""
     import time
 
-    p = subprocess.Popen([*RSFIX, "correct", str(clip), "-o", str(out), "--method", "flow", "-q"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV)
+    p = subprocess.Popen(
+        [*RSFIX, "correct", str(clip), "-o", str(out), "--method", "flow", "-q"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=ENV,
+    )
     deadline = time.monotonic() + 120
     while not any(x.name.startswith(f".{out.name}.") for x in out.parent.iterdir()):
         assert p.poll() is None and time.monotonic() < deadline, "rsfix ended before writing"
@@ -348,8 +436,12 @@ def test_ctrl_c_at_start_up_gives_no_traceback(tmp_path: Path) -> None:
     # 0.3 s lands in the imports of the command line (typer, rich, numpy). A signal within the
     # interpreter's own start-up (the first ~50 ms, before any rsfix code) is Python's to report.
     for delay in (0.3, 0.6):
-        p = subprocess.Popen([*RSFIX, "correct", "x.mp4", "-o", str(tmp_path / "o.mp4")], stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, env=ENV)
+        p = subprocess.Popen(
+            [*RSFIX, "correct", "x.mp4", "-o", str(tmp_path / "o.mp4")],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            env=ENV,
+        )
         time.sleep(delay)
         p.send_signal(signal.SIGINT)
         _, err = p.communicate(timeout=60)
@@ -373,7 +465,9 @@ def test_image_folder_to_video_uses_the_given_exact_fps(tmp_path: Path) -> None:
     assert r.exit_code == 0, r.output
     frames, fps, _ = decode(out)
     assert len(frames) == 4 and fps == Fraction(24000, 1001)
-    assert "--fps" in one_error_line(invoke("correct", str(src), "-o", str(tmp_path / "b.mp4"), "--method", "flow", "--fps", "fast"))
+    assert "--fps" in one_error_line(
+        invoke("correct", str(src), "-o", str(tmp_path / "b.mp4"), "--method", "flow", "--fps", "fast")
+    )
 
 
 def test_video_to_image_sequence_names_frames_in_order(clips: dict[str, Path], tmp_path: Path) -> None:
@@ -388,7 +482,9 @@ def test_video_to_image_sequence_names_frames_in_order(clips: dict[str, Path], t
 
 def test_wobble_method_and_its_focal_length(clips: dict[str, Path], tmp_path: Path) -> None:
     out = tmp_path / "wobble.mkv"
-    r = invoke("correct", str(clips["silent"]), "-o", str(out), "--method", "wobble", "--focal-px", "120", "--json", "-q")
+    r = invoke(
+        "correct", str(clips["silent"]), "-o", str(out), "--method", "wobble", "--focal-px", "120", "--json", "-q"
+    )
     assert r.exit_code == 0, r.output
     assert json.loads(r.stdout)["method"] == "wobble" and out.exists()
     bad = tmp_path / "bad.mkv"
@@ -397,7 +493,9 @@ def test_wobble_method_and_its_focal_length(clips: dict[str, Path], tmp_path: Pa
     assert r.stderr.count("\n") == 1 and "Traceback" not in r.output and not bad.exists()
 
 
-def test_main_turns_ctrl_c_during_imports_into_exit_130(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> None:
+def test_main_turns_ctrl_c_during_imports_into_exit_130(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
     import types
 
     import rsfix.__main__

@@ -1,4 +1,5 @@
 """Dataset loaders on tiny fake trees, crops, and the on-the-fly simulator stream."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -101,7 +102,13 @@ def test_crop_keeps_full_height(tmp_path: Path) -> None:
 def test_crop_invalidates_flows_leaving_the_crop() -> None:
     flow = torch.zeros(2, 2, 4, 10)
     flow[:, 0] = 3.0  # everything moves 3 px right
-    sample = {"rs": torch.rand(2, 3, 4, 10), "gs": torch.rand(3, 4, 10), "mask": torch.ones(1, 4, 10), "flow": flow, "flow_valid": torch.ones(2, 1, 4, 10)}
+    sample = {
+        "rs": torch.rand(2, 3, 4, 10),
+        "gs": torch.rand(3, 4, 10),
+        "mask": torch.ones(1, 4, 10),
+        "flow": flow,
+        "flow_valid": torch.ones(2, 1, 4, 10),
+    }
     out = crop_columns(sample, 2, 5)
     assert out["flow"].shape == (2, 2, 4, 5)
     np.testing.assert_array_equal(out["flow_valid"][0, 0, 0].numpy(), [1, 1, 0, 0, 0])

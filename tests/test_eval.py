@@ -1,4 +1,5 @@
 """Evaluation: PSNR / SSIM against hand-computed values, the method runners and ``rsfix eval``."""
+
 from __future__ import annotations
 
 import json
@@ -91,8 +92,12 @@ def test_evaluate_scores_identity_and_sunet_at_any_size(tmp_path: Path) -> None:
     sunet = build_method("sunet", weights=tmp_path / "w.safetensors", device="cpu")
     assert sunet.predict(Pairs()[0]["rs"]).shape == (50, 70, 3)
     scores = evaluate(Pairs(), [IdentityMethod(), sunet])
-    assert [(s.pair, s.method) for s in scores] == [("pair0000", "identity"), ("pair0000", "sunet"),
-                                                   ("pair0001", "identity"), ("pair0001", "sunet")]
+    assert [(s.pair, s.method) for s in scores] == [
+        ("pair0000", "identity"),
+        ("pair0000", "sunet"),
+        ("pair0001", "identity"),
+        ("pair0001", "sunet"),
+    ]
     assert scores[0].psnr == float("inf") and scores[0].ssim == pytest.approx(1.0)
     summary = summarize(scores)
     # The perfect pair's inf PSNR is left out of the mean; SSIM averages both pairs.
@@ -105,14 +110,30 @@ def test_cli_eval_on_synth_val_json_and_csv(tmp_path: Path) -> None:
     from rsfix.cli.main import app
 
     csv = tmp_path / "pairs.csv"
-    res = CliRunner().invoke(app, ["eval", "--synth-val", "1", "--synth-width", "64", "--synth-height", "48",
-                                   "--method", "flow", "--json", "--csv", str(csv), "-q"])
+    res = CliRunner().invoke(
+        app,
+        [
+            "eval",
+            "--synth-val",
+            "1",
+            "--synth-width",
+            "64",
+            "--synth-height",
+            "48",
+            "--method",
+            "flow",
+            "--json",
+            "--csv",
+            str(csv),
+            "-q",
+        ],
+    )
     assert res.exit_code == 0, res.output
     out = json.loads(res.stdout)
     assert set(out["methods"]) == {"identity", "flow"}
     assert out["methods"]["flow"]["psnr"] > out["methods"]["identity"]["psnr"]  # the flow method corrects RS
     lines = csv.read_text().splitlines()
-    assert lines[0] == "pair,method,psnr,psnr_masked,ssim,ssim_paper" and len(lines) == 3
+    assert lines[0] == "pair,subset,method,psnr,psnr_masked,ssim,ssim_paper" and len(lines) == 3
 
 
 def test_cli_eval_needs_data_and_weights() -> None:
@@ -120,7 +141,8 @@ def test_cli_eval_needs_data_and_weights() -> None:
 
     runner = CliRunner()
     res = runner.invoke(app, ["eval", "--method", "flow"])
-    assert res.exit_code == 1 and res.stderr == "rsfix: error: pass exactly one of --data DIR or --synth-val N\n"
+    expected = "rsfix: error: pass exactly one of --data DIR, --pairs DIR or --synth-val N\n"
+    assert res.exit_code == 1 and res.stderr == expected
     res = runner.invoke(app, ["eval", "--method", "sunet", "--synth-val", "1"])
     assert res.exit_code == 1 and "--weights" in res.stderr and res.stdout == ""
 
@@ -128,7 +150,9 @@ def test_cli_eval_needs_data_and_weights() -> None:
 def test_cli_eval_scores_the_wobble_model_under_vibration() -> None:
     from rsfix.cli.main import app
 
-    res = CliRunner().invoke(app, ["eval", "--synth-val", "1", "--motion", "vibration", "-m", "flow", "-m", "wobble", "--json", "-q"])
+    res = CliRunner().invoke(
+        app, ["eval", "--synth-val", "1", "--motion", "vibration", "-m", "flow", "-m", "wobble", "--json", "-q"]
+    )
     assert res.exit_code == 0, res.output
     out = json.loads(res.stdout)["methods"]
     assert set(out) == {"identity", "flow", "wobble"}
@@ -143,8 +167,27 @@ def test_eval_pairs_agrees_with_synth_val_and_scores_references(tmp_path: Path) 
 
     runner = CliRunner()
     pairs = tmp_path / "pairs"
-    r = runner.invoke(app, ["synth", str(pairs), "--layout", "pairs", "-n", "2", "--width", "96", "--height", "64",
-                            "--textures", "val", "--motion", "smooth", "--seed", str(2**31)])
+    r = runner.invoke(
+        app,
+        [
+            "synth",
+            str(pairs),
+            "--layout",
+            "pairs",
+            "-n",
+            "2",
+            "--width",
+            "96",
+            "--height",
+            "64",
+            "--textures",
+            "val",
+            "--motion",
+            "smooth",
+            "--seed",
+            str(2**31),
+        ],
+    )
     assert r.exit_code == 0, r.output
     assert sorted(p.name for p in pairs.iterdir()) == ["synth-0000", "synth-0001"]
     # Another method's output next to the truth is scored as a reference: here frame 2 itself.
@@ -158,8 +201,9 @@ def test_eval_pairs_agrees_with_synth_val_and_scores_references(tmp_path: Path) 
     got = json.loads(r.stdout)
     assert set(got["subsets"]) == {"synth", "other"} and got["subsets"]["synth"]["flow"]["pairs"] == 2
     assert got["subsets"]["synth"]["copy"]["psnr"] == pytest.approx(got["subsets"]["synth"]["identity"]["psnr"])
-    r = runner.invoke(app, ["eval", "--synth-val", "2", "--synth-width", "96", "--synth-height", "64", "-m", "flow",
-                            "--json", "-q"])
+    r = runner.invoke(
+        app, ["eval", "--synth-val", "2", "--synth-width", "96", "--synth-height", "64", "-m", "flow", "--json", "-q"]
+    )
     same = json.loads(r.stdout)["methods"]
     # The same renders: equal up to the 8-bit rounding of the written truth.
     for m in ("identity", "flow"):

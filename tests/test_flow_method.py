@@ -4,6 +4,7 @@ Pairs come from ``rsfix.data.synth`` (training textures, 160x120): a textured pl
 camera rotating at constant velocity, rendered row by row at each row's capture time. The
 training set, not the validation one, so that these tests never look at evaluation data.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -26,7 +27,9 @@ def _psnr(gt: np.ndarray, img: np.ndarray) -> float:
 
 
 def _pair(seed: int, gamma: float = 1.0, width: int = W, height: int = H) -> dict:
-    return render_pair(seed, SynthConfig(width=width, height=height, gamma=gamma, motion="rotation", scene="plane", textures="train"))
+    return render_pair(
+        seed, SynthConfig(width=width, height=height, gamma=gamma, motion="rotation", scene="plane", textures="train")
+    )
 
 
 @pytest.fixture(scope="module")
@@ -44,8 +47,9 @@ def test_recovers_global_shutter_frame_that_identity_misses(rotation_pairs: list
         assert method >= 28.0, method
 
 
-def correct_pair_flow_float(prev: np.ndarray, cur: np.ndarray, cfg: FlowMethodConfig = FlowMethodConfig(),
-                            want_flow: bool = False) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+def correct_pair_flow_float(
+    prev: np.ndarray, cur: np.ndarray, cfg: FlowMethodConfig = FlowMethodConfig(), want_flow: bool = False
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
     """The method's HxWx3 float32 [0, 1] image (its uint8 result / 255) and flows."""
     r = run_flow_method(prev, cur, cfg, want_flow=want_flow)
     return r.image.astype(np.float32) / np.float32(255.0), r.flow_prev, r.flow_cur
@@ -105,7 +109,10 @@ def test_output_contract_on_odd_sizes() -> None:
     prev, cur = _u8(pair["rs"][0]), _u8(pair["rs"][1])
     corrector = FlowCorrector(FlowMethodConfig())
     assert corrector.name == "flow"
-    with_flow, without = corrector.correct_batch([prev, prev], [cur, cur], want_flow=True), corrector.correct_batch([prev], [cur])
+    with_flow, without = (
+        corrector.correct_batch([prev, prev], [cur, cur], want_flow=True),
+        corrector.correct_batch([prev], [cur]),
+    )
     assert len(with_flow) == 2 and len(without) == 1
     for out in (*with_flow, *without):
         assert isinstance(out, Correction)
@@ -119,7 +126,10 @@ def test_output_contract_on_odd_sizes() -> None:
     # frame 0 (a whole period earlier) moves much more.
     f = with_flow[0]
     assert np.abs(f.flow_cur[:3]).mean() < 0.2 * np.abs(f.flow_prev[:3]).mean()
-    assert _psnr(pair["gs_f"], f.image.astype(np.float32) / 255.0) > _psnr(pair["gs_f"], cur.astype(np.float32) / 255.0) + 5.0
+    assert (
+        _psnr(pair["gs_f"], f.image.astype(np.float32) / 255.0)
+        > _psnr(pair["gs_f"], cur.astype(np.float32) / 255.0) + 5.0
+    )
 
 
 def test_rejects_wrong_frames() -> None:
@@ -146,7 +156,9 @@ def test_constant_velocity_displacement_matches_closed_form() -> None:
         d0 = displacement_to_target(f01, 0, gamma, tau)
         d1 = displacement_to_target(-f01, 1, gamma, tau)
         np.testing.assert_allclose(d0[..., 0], np.broadcast_to(u * (tau - gamma * ys / h), (h, w)), rtol=1e-6)
-        np.testing.assert_allclose(d1[..., 0], np.broadcast_to(u * (tau - 1 - gamma * ys / h), (h, w)), rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(
+            d1[..., 0], np.broadcast_to(u * (tau - 1 - gamma * ys / h), (h, w)), rtol=1e-6, atol=1e-6
+        )
         assert not d0[..., 1].any() and not d1[..., 1].any()
     assert target_time("middle", gamma) == pytest.approx(1.25)
 
@@ -169,8 +181,10 @@ def test_a_correction_of_the_motion_model_enters_through_the_warp() -> None:
 
     zeros = [np.zeros_like(base.flow_prev), np.zeros_like(base.flow_cur)]
     assert np.array_equal(with_extra(zeros), base.image) and np.array_equal(with_extra(None), base.image)
-    residual = [np.where(d["flow_valid"][k][..., None], d["flow"][k] - f, 0.0).astype(np.float32)
-                for k, f in enumerate((base.flow_prev, base.flow_cur))]
+    residual = [
+        np.where(d["flow_valid"][k][..., None], d["flow"][k] - f, 0.0).astype(np.float32)
+        for k, f in enumerate((base.flow_prev, base.flow_cur))
+    ]
     exact = with_extra(residual).astype(np.float32) / 255.0
     assert _psnr(d["gs_f"], exact) > _psnr(d["gs_f"], base.image.astype(np.float32) / 255.0) + 5.0
     # The parts' float image is exactly the uint8 result / 255.
@@ -182,8 +196,13 @@ def _vibrating_pair(seed: int, freq: float, width: int = 320, height: int = 240)
     cycles per frame (what a handheld or drone camera does within a frame's readout)."""
     from rsfix.data.synth import Motion
 
-    motion = Motion(omega=(0.02, -0.03, 0.01), velocity=(0.0, 0.0, 0.0), jitter_amp=float(np.deg2rad(0.5)),
-                    jitter_freq=freq, jitter_phase=(0.3, 1.9, 4.0))
+    motion = Motion(
+        omega=(0.02, -0.03, 0.01),
+        velocity=(0.0, 0.0, 0.0),
+        jitter_amp=float(np.deg2rad(0.5)),
+        jitter_freq=freq,
+        jitter_phase=(0.3, 1.9, 4.0),
+    )
     return render_pair(seed, SynthConfig(width=width, height=height, scene="plane", textures="train"), motion=motion)
 
 
@@ -220,9 +239,15 @@ def test_wobble_model_leaves_steady_motion_to_constant_velocity(rotation_pairs: 
         assert np.array_equal(plain.image, wobble.image)
 
 
-@pytest.mark.parametrize(("size", "cfg"), [
-    ((161, 119), {}), ((161, 119), {"target": "middle"}), ((161, 119), {"target_frame": 0}), ((9, 8), {}),
-])
+@pytest.mark.parametrize(
+    ("size", "cfg"),
+    [
+        ((161, 119), {}),
+        ((161, 119), {"target": "middle"}),
+        ((161, 119), {"target_frame": 0}),
+        ((9, 8), {}),
+    ],
+)
 def test_wobble_output_contract_on_odd_and_tiny_sizes(size: tuple[int, int], cfg: dict) -> None:
     d = _vibrating_pair(12, 2.4, *size)
     prev, cur = _u8(d["rs"][0]), _u8(d["rs"][1])

@@ -1,4 +1,5 @@
 """Proof of fidelity: rsfix's SUNet reproduces the authors' network on the golden fixture."""
+
 from __future__ import annotations
 
 from pathlib import Path

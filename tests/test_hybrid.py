@@ -1,4 +1,5 @@
 """The hybrid method: flow method + refinement network (rsfix.methods.hybrid), its training loop and CLI."""
+
 from __future__ import annotations
 
 import json
@@ -142,7 +143,9 @@ def test_cli_correct_with_hybrid_weights(tmp_path: Path, monkeypatch: pytest.Mon
     for f, h in zip(outs["flow"][1:], outs["hybrid"][1:]):
         assert h[..., 0].mean() > f[..., 0].mean() + 30
     # Bad weights and missing weights: one error line, no traceback.
-    r = runner.invoke(app, ["correct", str(clip), "-o", str(tmp_path / "x.mkv"), "--method", "hybrid", "--weights", str(clip)])
+    r = runner.invoke(
+        app, ["correct", str(clip), "-o", str(tmp_path / "x.mkv"), "--method", "hybrid", "--weights", str(clip)]
+    )
     assert r.exit_code == 1 and r.stderr.startswith("rsfix: error:") and "Traceback" not in r.output
     monkeypatch.setenv(WEIGHTS_DIR_ENV, str(tmp_path))  # no shipped hybrid weights there
     r = runner.invoke(app, ["correct", str(clip), "-o", str(tmp_path / "y.mkv"), "--method", "hybrid"])
@@ -150,8 +153,9 @@ def test_cli_correct_with_hybrid_weights(tmp_path: Path, monkeypatch: pytest.Mon
 
 
 @pytest.mark.parametrize("auto_method,expected", [("hybrid", "hybrid"), ("flow", "wobble")])
-def test_auto_picks_hybrid_only_when_its_metadata_says_so(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                                         auto_method: str, expected: str) -> None:
+def test_auto_picks_hybrid_only_when_its_metadata_says_so(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, auto_method: str, expected: str
+) -> None:
     # Shipped weights are looked up in $RSFIX_WEIGHTS_DIR first: a hybrid file there plays the shipped one.
     _save(HybridNet(), tmp_path / HYBRID_WEIGHTS_NAME, auto_method=auto_method)
     monkeypatch.setenv(WEIGHTS_DIR_ENV, str(tmp_path))

@@ -1,4 +1,5 @@
 """The inference runner: fast path agrees with the float32 reference; any frame size works."""
+
 from __future__ import annotations
 
 import copy
@@ -97,7 +98,11 @@ def test_fused_blocks_match_eager_and_keep_state_dict_keys(model: SUNet, pair) -
     blocks = sum(isinstance(m, (ResBlock, EncoderStage, FlowEstimator)) for m in model.modules())
     assert fast.fused == blocks == 44
     assert list(fast.net.state_dict()) == list(model.state_dict())
-    assert all(type(m) in (ResBlock, EncoderStage, FlowEstimator) for m in model.modules() if isinstance(m, (ResBlock, EncoderStage, FlowEstimator)))
+    assert all(
+        type(m) in (ResBlock, EncoderStage, FlowEstimator)
+        for m in model.modules()
+        if isinstance(m, (ResBlock, EncoderStage, FlowEstimator))
+    )
     unfused = SUNetRunner(model, InferenceConfig(CPU, "fp32", channels_last=True))
     unfused.net = copy.deepcopy(model).to(memory_format=torch.channels_last).eval()  # same ops, eager blocks
     for got, want in zip(fast(*pair), unfused(*pair)):
@@ -153,7 +158,10 @@ def test_select_device() -> None:
 
 def test_select_precision() -> None:
     auto = select_precision("auto", CPU)
-    has_amx = "amx_bf16" in open("/proc/cpuinfo").read() and torch.backends.cpu.get_cpu_capability() in ("AVX512", "AMX")
+    has_amx = "amx_bf16" in open("/proc/cpuinfo").read() and torch.backends.cpu.get_cpu_capability() in (
+        "AVX512",
+        "AMX",
+    )
     assert auto == ("bf16" if has_amx else "fp32") and cpu_has_amx_bf16() == has_amx
     assert select_precision("fp32", CPU) == "fp32" and select_precision("BF16", CPU) == "bf16"
     with pytest.raises(ValueError, match="fp16 is not supported on CPU"):
@@ -178,7 +186,9 @@ def test_video_window_encodes_each_frame_once_with_the_same_result(model: SUNet)
     assert calls == [2, 1, 1, 1, 5]  # after the first pair only the new frame; the batch: its 5 distinct frames
     fresh = SUNetPredictor(model, device="cpu")
     for i in range(1, 5):
-        want = fresh.runner(*(torch.from_numpy(f[None]).permute(0, 3, 1, 2).float() / 255 for f in (frames[i - 1], frames[i])))[0]
+        want = fresh.runner(
+            *(torch.from_numpy(f[None]).permute(0, 3, 1, 2).float() / 255 for f in (frames[i - 1], frames[i]))
+        )[0]
         want = (want[0].permute(1, 2, 0) * 255).round().to(torch.uint8).numpy()
         assert np.array_equal(window[i - 1], want)
         assert np.abs(batched[i - 1].image.astype(int) - want).max() <= 8  # bf16 results vary a little with batch size

@@ -1,4 +1,5 @@
 """The layers of rsfix/ import only downward (docs/architecture.md, "Layers")."""
+
 from __future__ import annotations
 
 import ast
@@ -45,12 +46,22 @@ def test_no_layer_imports_upward() -> None:
 
 
 def test_only_the_cli_imports_the_cli() -> None:
-    bad = [f"{p.relative_to(ROOT)}: {m}" for pkg, p in _modules() if pkg != "cli" and p.name != "__main__.py"
-           for m in _imports(p) if m.startswith("rsfix.cli")]
+    bad = [
+        f"{p.relative_to(ROOT)}: {m}"
+        for pkg, p in _modules()
+        if pkg != "cli" and p.name != "__main__.py"
+        for m in _imports(p)
+        if m.startswith("rsfix.cli")
+    ]
     assert not bad, "\n".join(bad)
 
 
 def test_evaluation_uses_methods_through_the_registry_only() -> None:
-    bad = [f"{p.relative_to(ROOT)}: {m}" for pkg, p in _modules() if pkg == "evaluation"
-           for m in _imports(p) if m.startswith("rsfix.methods") and m not in ("rsfix.methods.registry", "rsfix.methods.base")]
+    bad = [
+        f"{p.relative_to(ROOT)}: {m}"
+        for pkg, p in _modules()
+        if pkg == "evaluation"
+        for m in _imports(p)
+        if m.startswith("rsfix.methods") and m not in ("rsfix.methods.registry", "rsfix.methods.base")
+    ]
     assert not bad, "\n".join(bad)

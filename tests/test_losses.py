@@ -1,4 +1,5 @@
 """SUNet training losses: the paper's terms, the GT-flow supervision and the VGG19 feature net."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -164,4 +165,6 @@ def test_perceptual_term_uses_the_feature_net() -> None:
     vgg = VGG19Conv33()
     terms = sunet_loss(out, gt, perceptual=vgg)
     assert terms["perceptual"].item() > 0
-    assert terms["total"].item() == pytest.approx(20 * terms["recon_full"].item() + terms["perceptual"].item(), rel=1e-4)
+    assert terms["total"].item() == pytest.approx(
+        20 * terms["recon_full"].item() + terms["perceptual"].item(), rel=1e-4
+    )

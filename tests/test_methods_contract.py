@@ -1,5 +1,6 @@
 """Every registered method keeps the one Corrector contract (ptlflow-style: a new method gets
 these tests by registering in rsfix.methods.registry)."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -27,8 +28,10 @@ def options(official_weights_path: Path, tmp_path_factory: pytest.TempPathFactor
     torch.nn.init.normal_(net.head.weight, std=0.02)
     hybrid = tmp_path_factory.mktemp("hybrid") / "h.safetensors"
     save_safetensors(net.state_dict(), hybrid, model=MODEL_NAME, widths="8,8,8,8")
-    return {"sunet": {"weights": official_weights_path, "device": "cpu", "precision": "fp32"},
-            "hybrid": {"weights": hybrid, "device": "cpu"}}
+    return {
+        "sunet": {"weights": official_weights_path, "device": "cpu", "precision": "fp32"},
+        "hybrid": {"weights": hybrid, "device": "cpu"},
+    }
 
 
 def _frames(width: int, height: int, n: int = 3) -> list[np.ndarray]:
@@ -49,8 +52,9 @@ def test_frames_out_match_frames_in(name: str, size: tuple[int, int], options: d
     for c in out:
         assert c.image.shape == (size[1], size[0], 3) and c.image.dtype == np.uint8
         for flow in (c.flow_prev, c.flow_cur):
-            assert flow is None or (flow.shape == (size[1], size[0], 2) and flow.dtype == np.float32
-                                    and np.isfinite(flow).all())
+            assert flow is None or (
+                flow.shape == (size[1], size[0], 2) and flow.dtype == np.float32 and np.isfinite(flow).all()
+            )
     # The first frame: its own call, same contract.
     first = corrector.correct_first(frames[0], frames[1])
     assert first.image.shape == frames[0].shape and first.image.dtype == np.uint8

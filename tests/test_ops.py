@@ -1,4 +1,5 @@
 """Cost volume and Gaussian forward splatting against naive loop references."""
+
 from __future__ import annotations
 
 import math
@@ -126,7 +127,7 @@ def test_zero_flow_is_the_normalised_5x5_gaussian_blur() -> None:
     g = torch.Generator().manual_seed(4)
     values = torch.rand(1, 1, 10, 12, generator=g)
     out, mask = forward_splat(values, torch.zeros(1, 2, 10, 12))
-    k1 = torch.exp(-torch.arange(-2, 3, dtype=torch.float64) ** 2)  # sigma^2 = 0.5
+    k1 = torch.exp(-(torch.arange(-2, 3, dtype=torch.float64) ** 2))  # sigma^2 = 0.5
     k = (k1[:, None] * k1[None, :])[None, None]
     num = torch.nn.functional.conv2d(values.double(), k, padding=2)
     den = torch.nn.functional.conv2d(torch.ones_like(values).double(), k, padding=2)

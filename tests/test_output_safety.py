@@ -1,5 +1,6 @@
 """rsfix never deletes or overwrites what it was not asked to write: inputs, the user's other
 files, folders that hold inputs. Every case here lost data before the fix."""
+
 from __future__ import annotations
 
 import json
@@ -81,7 +82,9 @@ def test_frames_into_a_parent_or_child_of_the_input_folder_is_refused(shots: Pat
     a = shots.parent
     before = snapshot(a)
     assert "contains the input folder" in refused(invoke("frames", str(shots), "-o", str(a), "--force", *FLOW))
-    assert "lies inside the input folder" in refused(invoke("frames", str(shots), "-o", str(shots / "out"), "--force", *FLOW))
+    assert "lies inside the input folder" in refused(
+        invoke("frames", str(shots), "-o", str(shots / "out"), "--force", *FLOW)
+    )
     assert "is the input folder" in refused(invoke("frames", str(shots), "-o", str(shots), "--force", *FLOW))
     assert snapshot(a) == before
 
@@ -104,12 +107,15 @@ def test_output_dot(shots: Path, clip: Path, monkeypatch: pytest.MonkeyPatch) ->
     monkeypatch.chdir(a)
     r = invoke("frames", str(other), "-o", ".", "--force", *FLOW)
     assert r.exit_code == 0, r.output
-    assert {k: v for k, v in snapshot(a).items() if not k.startswith("f0") and k != MANIFEST and k != "clip.mp4"} == \
-        {k: v for k, v in before.items()}
+    assert {k: v for k, v in snapshot(a).items() if not k.startswith("f0") and k != MANIFEST and k != "clip.mp4"} == {
+        k: v for k, v in before.items()
+    }
     assert not [p for p in a.iterdir() if p.name.startswith(".") and p.name != MANIFEST]
 
 
-def test_force_overwrites_only_this_runs_frames_and_stale_frames_only_if_rsfix_wrote_them(clip: Path, tmp_path: Path) -> None:
+def test_force_overwrites_only_this_runs_frames_and_stale_frames_only_if_rsfix_wrote_them(
+    clip: Path, tmp_path: Path
+) -> None:
     out = tmp_path / "seq"
     out.mkdir()
     (out / "f99.png").write_bytes(b"the user's own frame-like file")
@@ -138,7 +144,9 @@ def test_output_kinds(clip: Path, shots: Path, tmp_path: Path) -> None:
     assert visible(tmp_path / "imgs" / "shots") == visible(shots)
     # One file for several inputs, or stdout for several, is an error.
     other = make_clip(tmp_path / "b.mp4", size="96x64", frames=4)
-    assert "cannot go to one file" in refused(invoke("correct", str(clip), str(other), "-o", str(tmp_path / "o.mp4"), *FLOW))
+    assert "cannot go to one file" in refused(
+        invoke("correct", str(clip), str(other), "-o", str(tmp_path / "o.mp4"), *FLOW)
+    )
     assert not (tmp_path / "o.mp4").exists()
     assert "standard output" in refused(invoke("correct", str(clip), str(other), "-o", "-", *FLOW))
     # Two inputs with the same name would land on one output.
@@ -164,11 +172,15 @@ def test_skip_existing_resumes_a_batch(clip: Path, tmp_path: Path) -> None:
 
 def test_flow_folder_is_checked_like_an_output(shots: Path, clip: Path, tmp_path: Path) -> None:
     before = snapshot(shots.parent)
-    assert "input folder" in refused(invoke("frames", str(shots), "-o", str(tmp_path / "o"), "--flow-dir", str(shots), "--force", *FLOW))
+    assert "input folder" in refused(
+        invoke("frames", str(shots), "-o", str(tmp_path / "o"), "--flow-dir", str(shots), "--force", *FLOW)
+    )
     mine = tmp_path / "flows"
     mine.mkdir()
     (mine / "keep.txt").write_text("mine")
-    assert "flow folder" in refused(invoke("correct", str(clip), "-o", str(tmp_path / "o.mp4"), "--flow-dir", str(mine), *FLOW))
+    assert "flow folder" in refused(
+        invoke("correct", str(clip), "-o", str(tmp_path / "o.mp4"), "--flow-dir", str(mine), *FLOW)
+    )
     r = invoke("correct", str(clip), "-o", str(tmp_path / "o.mp4"), "--flow-dir", str(mine), "--force", *FLOW)
     assert r.exit_code == 0, r.output
     assert (mine / "keep.txt").read_text() == "mine" and (mine / "flow.json").exists()
@@ -204,7 +216,9 @@ def test_a_batch_keeps_going_past_bad_inputs_and_reports_every_one(clip: Path, t
     good = tmp_path / "good.mp4"
     good.write_bytes(clip.read_bytes())
     out = tmp_path / "fixed"
-    r = invoke("correct", str(bad), str(good), str(tmp_path / "missing.mp4"), "-o", f"{out}/", "--json", "--method", "flow")
+    r = invoke(
+        "correct", str(bad), str(good), str(tmp_path / "missing.mp4"), "-o", f"{out}/", "--json", "--method", "flow"
+    )
     assert r.exit_code == 1 and "Traceback" not in r.output
     errors = [x for x in r.stderr.splitlines() if x.startswith("rsfix: error:")]
     assert len(errors) == 2 and "bad.mp4" in errors[0] and "missing.mp4" in errors[1]

@@ -1,4 +1,5 @@
 """The sliding two-frame window: frame convention, scan transforms, batching, streaming."""
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -30,7 +31,9 @@ class Recorder:
         # Like SUNet: trained for the later frame's time only.
         return correct_first_by_time_reversal(self, first, second, want_flow)
 
-    def correct_batch(self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray], want_flow: bool = False) -> list[Correction]:
+    def correct_batch(
+        self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray], want_flow: bool = False
+    ) -> list[Correction]:
         self.batches.append(len(prev))
         self.pairs.extend(zip(prev, cur))
         h, w = cur[0].shape[:2]

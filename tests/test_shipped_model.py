@@ -1,4 +1,5 @@
 """The shipped SUNet model (weights/rsfix-sunet-synth.safetensors) and what --method auto does with it."""
+
 from __future__ import annotations
 
 import json
@@ -38,14 +39,18 @@ def test_shipped_file_is_a_small_fp16_sunet_with_a_model_card(shipped: dict[str,
         assert torch.isfinite(model(a, b).image).all()
 
 
-def test_auto_follows_the_model_card_and_sunet_says_when_flow_is_better(shipped: dict[str, str], tmp_path: Path) -> None:
+def test_auto_follows_the_model_card_and_sunet_says_when_flow_is_better(
+    shipped: dict[str, str], tmp_path: Path
+) -> None:
     clip = make_clip(tmp_path / "in.mkv", size="64x48", frames=3, source="mandelbrot", pix_fmt="yuv444p")
     r = runner.invoke(app, ["correct", str(clip), "-o", str(tmp_path / "auto.mkv"), "--json", "-q"])
     assert r.exit_code == 0, r.output
     # Without a learned model that measured better, auto falls back to the flow method with
     # the wobble motion model (the best measured, docs/flow-method.md).
     assert json.loads(r.stdout)["method"] == ("sunet" if shipped["auto_method"] == "sunet" else "wobble")
-    r = runner.invoke(app, ["correct", str(clip), "-o", str(tmp_path / "sunet.mkv"), "--method", "sunet", "--json", "-q"])
+    r = runner.invoke(
+        app, ["correct", str(clip), "-o", str(tmp_path / "sunet.mkv"), "--method", "sunet", "--json", "-q"]
+    )
     assert r.exit_code == 0, r.output
     out = json.loads(r.stdout)
     assert out["method"] == "sunet" and Path(out["weights"]) == SHIPPED

@@ -1,4 +1,5 @@
 """The rolling-shutter simulator: timing, exact geometry, ground-truth flows, seeds, textures, CLI."""
+
 from __future__ import annotations
 
 import json
@@ -14,7 +15,14 @@ from rsfix.data.synth import Motion, SynthConfig, render_pair, render_sequence
 W, H = 96, 64
 STILL = Motion(omega=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0))
 # A strong handheld-like motion: rotation on all axes, translation (parallax) and jitter.
-SHAKY = Motion(omega=(0.04, -0.06, 0.03), velocity=(0.05, -0.03, 0.02), alpha=(0.01, 0.0, -0.01), jitter_amp=0.004, jitter_freq=2.5, jitter_phase=(0.0, 1.0, 2.0))
+SHAKY = Motion(
+    omega=(0.04, -0.06, 0.03),
+    velocity=(0.05, -0.03, 0.02),
+    alpha=(0.01, 0.0, -0.01),
+    jitter_amp=0.004,
+    jitter_freq=2.5,
+    jitter_phase=(0.0, 1.0, 2.0),
+)
 
 
 def psnr(a: np.ndarray, b: np.ndarray) -> float:
@@ -74,7 +82,13 @@ def test_pure_rotation_flow_is_the_row_homography(gamma: float) -> None:
 
 
 def _sample(image: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    return cv2.remap(image, xy[..., 0].astype(np.float32), xy[..., 1].astype(np.float32), cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    return cv2.remap(
+        image,
+        xy[..., 0].astype(np.float32),
+        xy[..., 1].astype(np.float32),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REPLICATE,
+    )
 
 
 def test_ground_truth_flows_reproduce_the_target() -> None:
@@ -146,12 +160,20 @@ def test_validation_textures_are_disjoint_from_training_textures() -> None:
 
 def test_motion_presets_and_ranges() -> None:
     for kind in ("smooth", "vibration", "rotation"):
-        meta = render_pair(13, SynthConfig(width=32, height=32, motion=kind, textures="procedural", max_rotation_deg=4.0))["meta"]
+        meta = render_pair(
+            13, SynthConfig(width=32, height=32, motion=kind, textures="procedural", max_rotation_deg=4.0)
+        )["meta"]
         assert meta["motion_kind"] == kind
         assert max(abs(x) for x in meta["motion"]["omega"]) <= np.deg2rad(4.0)
         assert (meta["motion"]["jitter_amp"] > 0) == (kind == "vibration")
         assert (any(meta["motion"]["velocity"])) == (kind != "rotation")
-    gammas = {round(render_pair(s, SynthConfig(width=32, height=32, gamma=(0.5, 0.9), textures="procedural"))["meta"]["gamma"], 6) for s in range(4)}
+    gammas = {
+        round(
+            render_pair(s, SynthConfig(width=32, height=32, gamma=(0.5, 0.9), textures="procedural"))["meta"]["gamma"],
+            6,
+        )
+        for s in range(4)
+    }
     assert len(gammas) == 4 and all(0.5 <= g <= 0.9 for g in gammas)
     with pytest.raises(ValueError, match="motion"):
         render_pair(0, SynthConfig(width=32, height=32, motion="wobbly"))
@@ -181,7 +203,9 @@ def test_single_plane_translation_moves_rows_by_their_time_offset() -> None:
 def test_render_sequence_frames_and_flows() -> None:
     cfg = SynthConfig(width=48, height=32, gamma=0.0, textures="procedural")
     seq = render_sequence(15, cfg, 4, SHAKY, flows=True)
-    assert seq["rs"].shape == (4, 32, 48, 3) and seq["gs_f"].shape == (4, 32, 48, 3) and seq["mask"].shape == (4, 32, 48)
+    assert (
+        seq["rs"].shape == (4, 32, 48, 3) and seq["gs_f"].shape == (4, 32, 48, 3) and seq["mask"].shape == (4, 32, 48)
+    )
     np.testing.assert_allclose(seq["rs"], seq["gs_f"], atol=1e-5)  # gamma 0: RS frames are GS
     assert not seq["flow_valid"][0].any() and seq["flow_valid"][1:].mean() > 0.5
     assert seq["rs"].dtype == np.float32 and 0.0 <= seq["rs"].min() and seq["rs"].max() <= 1.0
@@ -193,7 +217,23 @@ def test_cli_writes_carla_layout_that_synthfolder_reads(tmp_path: Path) -> None:
 
     out = tmp_path / "synth"
     runner = CliRunner()
-    args = ["synth", str(out), "--sequences", "2", "--frames", "3", "--width", "48", "--height", "32", "--gamma", "0.5:1", "--textures", "procedural", "--flows"]
+    args = [
+        "synth",
+        str(out),
+        "--sequences",
+        "2",
+        "--frames",
+        "3",
+        "--width",
+        "48",
+        "--height",
+        "32",
+        "--gamma",
+        "0.5:1",
+        "--textures",
+        "procedural",
+        "--flows",
+    ]
     result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
     seqs = sorted(p.name for p in out.iterdir())
@@ -218,7 +258,8 @@ def test_cli_writes_carla_layout_that_synthfolder_reads(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(
-    "bad", [["--gamma", "fast"], ["--motion", "wobbly"], ["--frames", "1"], ["--textures", "imagenet"], ["--gamma", "1:0.5"]]
+    "bad",
+    [["--gamma", "fast"], ["--motion", "wobbly"], ["--frames", "1"], ["--textures", "imagenet"], ["--gamma", "1:0.5"]],
 )
 def test_cli_bad_arguments_give_one_line_error(tmp_path: Path, bad: list[str]) -> None:
     from rsfix.cli.main import app

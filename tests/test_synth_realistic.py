@@ -1,5 +1,6 @@
 """The realistic simulator presets (rsfix.data.realism): determinism, old presets untouched,
 degradations present on the RS frames only, multi-frequency shake in pairs and sequences."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -24,7 +25,15 @@ KINDS = ("driving", "handheld")
 
 def _clean_params(kind: str, **over: object) -> RealismParams:
     """The preset with every degradation switched off (then ``over`` applied)."""
-    off = {"noise": (0.0, 0.0), "row_noise": (0.0, 0.0), "defocus": (0.0, 0.0), "exposure": (0.0, 0.0), "jpeg": None, "gain_drift": 0.0, "wb_drift": 0.0}
+    off = {
+        "noise": (0.0, 0.0),
+        "row_noise": (0.0, 0.0),
+        "defocus": (0.0, 0.0),
+        "exposure": (0.0, 0.0),
+        "jpeg": None,
+        "gain_drift": 0.0,
+        "wb_drift": 0.0,
+    }
     return dataclasses.replace(PRESETS[kind], **{**off, **over})
 
 
@@ -41,7 +50,12 @@ def _digest(out: dict) -> str:
     # Recorded with main at f46e446 (before rsfix.data.realism existed): the clean presets must
     # render bit-identically. A numpy/OpenCV upgrade that changes float rounding changes these
     # too; re-record them from the pre-realism code, never from the code under test.
-    [("smooth", "fad065d4f5725d9b"), ("vibration", "f8c0c9cf10a8a53c"), ("rotation", "686745d4978973dd"), ("mixed", "baf8433f850761ce")],
+    [
+        ("smooth", "fad065d4f5725d9b"),
+        ("vibration", "f8c0c9cf10a8a53c"),
+        ("rotation", "686745d4978973dd"),
+        ("mixed", "baf8433f850761ce"),
+    ],
 )
 def test_clean_presets_render_bit_identically(motion: str, digest: str) -> None:
     out = render_pair(1, SynthConfig(width=48, height=32, motion=motion, textures="procedural"))
@@ -95,15 +109,23 @@ def test_exposure_drift_jpeg_and_motion_blur_are_present() -> None:
     jpeg = render_pair(24, dataclasses.replace(base, realism_params=_clean_params("handheld", jpeg=(20, 20))))
     assert np.abs(jpeg["rs"] - ref["rs"]).mean() > 2.0 / 255
     # Motion blur averages sub-exposures: the frame gets smoother (lower gradient energy).
-    blur = render_pair(24, dataclasses.replace(base, realism_params=_clean_params("handheld", exposure=(0.5, 0.5), blur_samples=3)))
-    grad = lambda im: float(np.abs(np.diff(im, axis=1)).mean())
+    blur = render_pair(
+        24, dataclasses.replace(base, realism_params=_clean_params("handheld", exposure=(0.5, 0.5), blur_samples=3))
+    )
+    grad = lambda im: float(np.abs(np.diff(im, axis=1)).mean())  # noqa: E731
     assert grad(blur["rs"][1]) < 0.9 * grad(ref["rs"][1])
     np.testing.assert_array_equal(blur["gs_f"], ref["gs_f"])
 
 
 def test_shake_spectrum_has_its_own_frequency_per_axis() -> None:
     freqs = (0.5, 1.25, 2.0)
-    motion = Motion(omega=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0), shake_amp=((0.003, 0.002, 0.001),), shake_freq=(freqs,), shake_phase=((0.0, 1.0, 2.0),))
+    motion = Motion(
+        omega=(0.0, 0.0, 0.0),
+        velocity=(0.0, 0.0, 0.0),
+        shake_amp=((0.003, 0.002, 0.001),),
+        shake_freq=(freqs,),
+        shake_phase=((0.0, 1.0, 2.0),),
+    )
     t = np.arange(8 * 64) / 64.0  # 8 frame periods, 64 samples each
     r = rotation_vector(motion, t, t_ref=1.0)
     assert np.abs(r[64]).max() < 1e-12  # zero at t_ref
@@ -112,7 +134,9 @@ def test_shake_spectrum_has_its_own_frequency_per_axis() -> None:
     np.testing.assert_allclose(peaks, freqs)
     # Sampled presets: 1-3 components, each axis drawing its own frequencies in the range.
     for seed in range(4):
-        m = render_pair(seed, SynthConfig(width=32, height=24, realism="handheld", textures="procedural"))["meta"]["motion"]
+        m = render_pair(seed, SynthConfig(width=32, height=24, realism="handheld", textures="procedural"))["meta"][
+            "motion"
+        ]
         f = np.asarray(m["shake_freq"])
         assert f.ndim == 2 and f.shape[1] == 3 and 1 <= f.shape[0] <= 3
         assert ((f >= 0.5) & (f <= 2.0)).all() and len(np.unique(f[0])) == 3
@@ -123,9 +147,11 @@ def test_shake_moves_pairs_and_sequences() -> None:
     # (0.02 rad ~ 1.3 px at this focal length) moves the ground-truth flows of both.
     cfg = SynthConfig(width=W, height=H, textures="procedural")
     calm = Motion(omega=(0.01, -0.02, 0.0), velocity=(0.02, 0.0, 0.0))
-    shaken = dataclasses.replace(calm, shake_amp=((0.02, 0.02, 0.02),), shake_freq=((0.7, 1.3, 1.9),), shake_phase=((0.0, 0.5, 1.0),))
-    pair = lambda m: render_pair(25, cfg, m)["flow"][0]
-    seq = lambda m: render_sequence(25, cfg, 3, m, flows=True)["flow"][2, 0]
+    shaken = dataclasses.replace(
+        calm, shake_amp=((0.02, 0.02, 0.02),), shake_freq=((0.7, 1.3, 1.9),), shake_phase=((0.0, 0.5, 1.0),)
+    )
+    pair = lambda m: render_pair(25, cfg, m)["flow"][0]  # noqa: E731
+    seq = lambda m: render_sequence(25, cfg, 3, m, flows=True)["flow"][2, 0]  # noqa: E731
     for flow in (pair, seq):
         shift = np.abs(flow(shaken) - flow(calm)).mean()
         assert 0.3 < shift < 5.0, shift
@@ -159,8 +185,25 @@ def test_cli_writes_realistic_sequences(tmp_path) -> None:
     from rsfix.data.synth import REALISMS
 
     assert REALISM_CHOICES == REALISMS  # the CLI's copy must stay the simulator's
-    res = CliRunner().invoke(app, ["synth", str(tmp_path), "-n", "1", "--frames", "2", "--width", "48", "--height", "32",
-                                   "--textures", "procedural", "--realism", "handheld"])
+    res = CliRunner().invoke(
+        app,
+        [
+            "synth",
+            str(tmp_path),
+            "-n",
+            "1",
+            "--frames",
+            "2",
+            "--width",
+            "48",
+            "--height",
+            "32",
+            "--textures",
+            "procedural",
+            "--realism",
+            "handheld",
+        ],
+    )
     assert res.exit_code == 0, res.output
     meta = json.loads((tmp_path / "seq_0000" / "meta.json").read_text())
     assert meta["realism"] == "handheld" and meta["degradation"]["noise"] > 0

@@ -1,4 +1,5 @@
 """The trainer: resumable checkpoints (bit-for-bit), logs, export, schedules, data plumbing, DDP."""
+
 from __future__ import annotations
 
 import json
@@ -31,10 +32,16 @@ class TinyPairs(Dataset):
             base = torch.rand(3, h, w + 8, generator=g)
             flow = torch.zeros(2, 2, h, w)
             flow[0, 0], flow[1, 0] = 2.0, -2.0
-            self.items.append({
-                "rs": torch.stack([base[:, :, :w], base[:, :, 4:w + 4]]), "gs": base[:, :, 2:w + 2],
-                "mask": torch.ones(1, h, w), "flow": flow, "flow_valid": torch.ones(2, 1, h, w), "meta": {"i": i},
-            })
+            self.items.append(
+                {
+                    "rs": torch.stack([base[:, :, :w], base[:, :, 4 : w + 4]]),
+                    "gs": base[:, :, 2 : w + 2],
+                    "mask": torch.ones(1, h, w),
+                    "flow": flow,
+                    "flow_valid": torch.ones(2, 1, h, w),
+                    "meta": {"i": i},
+                }
+            )
 
     def __len__(self) -> int:
         return len(self.items)
@@ -44,8 +51,21 @@ class TinyPairs(Dataset):
 
 
 def _cfg(out: Path, **kw: object) -> TrainConfig:
-    base = dict(out=str(out), data=["tiny"], steps=4, batch_size=2, crop_width=64, precision="fp32", device="cpu",
-                progress=False, lr=3e-4, flow_loss=1.0, flow_loss_steps=3, save_every=100, hflip=True)
+    base = dict(
+        out=str(out),
+        data=["tiny"],
+        steps=4,
+        batch_size=2,
+        crop_width=64,
+        precision="fp32",
+        device="cpu",
+        progress=False,
+        lr=3e-4,
+        flow_loss=1.0,
+        flow_loss_steps=3,
+        save_every=100,
+        hflip=True,
+    )
     base.update(kw)
     return TrainConfig(**base)  # type: ignore[arg-type]
 
@@ -142,8 +162,9 @@ def _free_port() -> int:
 
 
 def _ddp_worker(rank: int, world: int, port: int, out: str) -> None:
-    os.environ.update(RANK=str(rank), WORLD_SIZE=str(world), LOCAL_RANK=str(rank),
-                      MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port))
+    os.environ.update(
+        RANK=str(rank), WORLD_SIZE=str(world), LOCAL_RANK=str(rank), MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port)
+    )
     torch.set_num_threads(1)
     cfg = _cfg(Path(out) / "run", steps=2, batch_size=1, crop_width=32)
     result = train(cfg, [TinyPairs()])
@@ -176,8 +197,13 @@ def test_cli_missing_data_folder_is_one_line_on_stderr(tmp_path: Path) -> None:
     import subprocess
     import sys
 
-    proc = subprocess.run([sys.executable, "-m", "rsfix", "train", "--data", str(tmp_path / "nope"), "--out", str(tmp_path / "o"), "-q"],
-                          capture_output=True, text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])})
+    proc = subprocess.run(
+        [sys.executable, "-m", "rsfix", "train", "--data", str(tmp_path / "nope"), "--out", str(tmp_path / "o"), "-q"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])},
+    )
     assert proc.returncode == 1
     assert proc.stderr.strip() == f"rsfix: error: {tmp_path / 'nope'}: no such data folder"
     assert not (tmp_path / "o").exists()
@@ -195,8 +221,13 @@ def test_sigterm_stops_after_the_current_step_and_saves_a_checkpoint(tmp_path: P
         "r = train(_cfg(Path(sys.argv[2]), steps=10_000), [TinyPairs()]); print(r['step'], r['stopped'])"
     )
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1]), "OMP_NUM_THREADS": "1"}
-    proc = subprocess.Popen([sys.executable, "-c", script, str(Path(__file__).parent), str(tmp_path)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", script, str(Path(__file__).parent), str(tmp_path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     log = tmp_path / "log.jsonl"
     deadline = time.time() + 90
     while time.time() < deadline and not (log.exists() and log.read_text().count("\n") >= 2):

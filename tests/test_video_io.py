@@ -1,4 +1,5 @@
 """rsfix.video: decode/encode round trips, metadata, pipes, atomicity, damage, image folders."""
+
 from __future__ import annotations
 
 import io

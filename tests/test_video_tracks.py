@@ -2,6 +2,7 @@
 subtitle track with its tags, timecode, creation time and location, pixel aspect ratio, colour
 tags and bit depth. Media are made with the bundled ffmpeg; ``--readout 0`` passes frames
 through unchanged, so colours can be compared with the input's."""
+
 from __future__ import annotations
 
 import json
@@ -44,15 +45,37 @@ def vfr(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     out = {}
     for ext in ("mkv", "mp4"):
         out[ext] = d / f"vfr.{ext}"
-        run_ffmpeg(["-f", "lavfi", "-i", "testsrc=size=96x64:rate=25", "-f", "lavfi", "-i", "sine=duration=1.92",
-                    "-frames:v", "36", "-vf", setpts, "-fps_mode", "vfr", "-c:v", "libx264", "-c:a", "aac",
-                    str(out[ext])])
+        run_ffmpeg(
+            [
+                "-f",
+                "lavfi",
+                "-i",
+                "testsrc=size=96x64:rate=25",
+                "-f",
+                "lavfi",
+                "-i",
+                "sine=duration=1.92",
+                "-frames:v",
+                "36",
+                "-vf",
+                setpts,
+                "-fps_mode",
+                "vfr",
+                "-c:v",
+                "libx264",
+                "-c:a",
+                "aac",
+                str(out[ext]),
+            ]
+        )
     return out
 
 
 @pytest.mark.parametrize("ext", ["mkv", "mp4"])
 @pytest.mark.parametrize("out_ext", ["mkv", "mp4"])
-def test_variable_frame_rate_keeps_every_frame_time(vfr: dict[str, Path], tmp_path: Path, ext: str, out_ext: str) -> None:
+def test_variable_frame_rate_keeps_every_frame_time(
+    vfr: dict[str, Path], tmp_path: Path, ext: str, out_ext: str
+) -> None:
     src = vfr[ext]
     summary = correct(src, tmp_path / f"o.{out_ext}")
     assert summary["frames"] == 36 and not any("truncated" in n for n in summary["notes"])
@@ -74,15 +97,57 @@ def tracks(tmp_path_factory: pytest.TempPathFactory) -> Path:
     srt = d / "s.srt"
     srt.write_text("1\n00:00:00,000 --> 00:00:00,500\nHallo\n\n2\n00:00:00,600 --> 00:00:00,900\nWelt\n")
     out = d / "tracks.mp4"
-    run_ffmpeg([
-        "-f", "lavfi", "-i", "testsrc=size=96x64:rate=25", "-f", "lavfi", "-i", "sine=frequency=440:duration=1",
-        "-f", "lavfi", "-i", "sine=frequency=660:duration=1", "-i", str(srt), "-frames:v", "25",
-        "-map", "0:v", "-map", "1:a", "-map", "2:a", "-map", "3:s", "-c:v", "libx264", "-vf", "setsar=4/3",
-        "-c:a", "aac", "-c:s", "mov_text", "-metadata:s:a:0", "language=eng", "-metadata:s:a:1", "language=fra",
-        "-metadata:s:a:1", "title=Commentary", "-metadata:s:s:0", "language=deu",
-        "-metadata", "creation_time=2024-05-01T10:00:00Z", "-metadata", "location=+48.8584+002.2945/",
-        "-timecode", "01:00:00:00", str(out),
-    ])
+    run_ffmpeg(
+        [
+            "-f",
+            "lavfi",
+            "-i",
+            "testsrc=size=96x64:rate=25",
+            "-f",
+            "lavfi",
+            "-i",
+            "sine=frequency=440:duration=1",
+            "-f",
+            "lavfi",
+            "-i",
+            "sine=frequency=660:duration=1",
+            "-i",
+            str(srt),
+            "-frames:v",
+            "25",
+            "-map",
+            "0:v",
+            "-map",
+            "1:a",
+            "-map",
+            "2:a",
+            "-map",
+            "3:s",
+            "-c:v",
+            "libx264",
+            "-vf",
+            "setsar=4/3",
+            "-c:a",
+            "aac",
+            "-c:s",
+            "mov_text",
+            "-metadata:s:a:0",
+            "language=eng",
+            "-metadata:s:a:1",
+            "language=fra",
+            "-metadata:s:a:1",
+            "title=Commentary",
+            "-metadata:s:s:0",
+            "language=deu",
+            "-metadata",
+            "creation_time=2024-05-01T10:00:00Z",
+            "-metadata",
+            "location=+48.8584+002.2945/",
+            "-timecode",
+            "01:00:00:00",
+            str(out),
+        ]
+    )
     return out
 
 
@@ -137,10 +202,29 @@ def _colour_errors(src: Path, out: Path) -> tuple[float, float]:
 
 def test_ten_bit_hdr_comes_out_ten_bit_hevc_with_its_colour_tags(tmp_path: Path) -> None:
     src = tmp_path / "hdr.mkv"
-    run_ffmpeg(["-f", "lavfi", "-i", "smptebars=size=256x192:rate=25", "-frames:v", "3", "-c:v", "libx265",
-                "-x265-params", "log-level=error:colorprim=bt2020:transfer=smpte2084:colormatrix=bt2020nc",
-                "-pix_fmt", "yuv420p10le", "-color_primaries", "bt2020", "-color_trc", "smpte2084",
-                "-colorspace", "bt2020nc", str(src)])
+    run_ffmpeg(
+        [
+            "-f",
+            "lavfi",
+            "-i",
+            "smptebars=size=256x192:rate=25",
+            "-frames:v",
+            "3",
+            "-c:v",
+            "libx265",
+            "-x265-params",
+            "log-level=error:colorprim=bt2020:transfer=smpte2084:colormatrix=bt2020nc",
+            "-pix_fmt",
+            "yuv420p10le",
+            "-color_primaries",
+            "bt2020",
+            "-color_trc",
+            "smpte2084",
+            "-colorspace",
+            "bt2020nc",
+            str(src),
+        ]
+    )
     out = tmp_path / "o.mp4"
     summary = correct(src, out, "--readout", "0")
     assert summary["notes"] == []
@@ -158,8 +242,25 @@ def test_ten_bit_hdr_comes_out_ten_bit_hevc_with_its_colour_tags(tmp_path: Path)
 
 def test_full_range_bt601_input_keeps_its_colours(tmp_path: Path) -> None:
     src = tmp_path / "jpeg.mp4"
-    run_ffmpeg(["-f", "lavfi", "-i", "smptebars=size=256x192:rate=25", "-frames:v", "3", "-c:v", "libx264",
-                "-pix_fmt", "yuvj420p", "-colorspace", "bt470bg", "-color_range", "pc", str(src)])
+    run_ffmpeg(
+        [
+            "-f",
+            "lavfi",
+            "-i",
+            "smptebars=size=256x192:rate=25",
+            "-frames:v",
+            "3",
+            "-c:v",
+            "libx264",
+            "-pix_fmt",
+            "yuvj420p",
+            "-colorspace",
+            "bt470bg",
+            "-color_range",
+            "pc",
+            str(src),
+        ]
+    )
     out = tmp_path / "o.mp4"
     correct(src, out, "--readout", "0")
     with av.open(str(out)) as c:

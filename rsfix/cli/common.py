@@ -1,4 +1,5 @@
 """Helpers every rsfix command shares: one-line errors on stderr and exit codes."""
+
 from __future__ import annotations
 
 import functools

@@ -4,6 +4,7 @@ The commands only parse options, plan and check the outputs (:mod:`rsfix.cli.pat
 the method by name (:func:`rsfix.methods.registry.build_corrector`), run each job
 (:func:`rsfix.pipeline.job.correct_job`) and report (:mod:`rsfix.cli.report`).
 """
+
 from __future__ import annotations
 
 import sys
@@ -68,10 +69,28 @@ class Settings:
     keep_going: bool = True
 
 
-def _settings(method: Method, weights: Path | None, readout: float, target: Target, focal_px: float | None, device: str,
-              precision: Precision, scan: Scan, *, batch_size: str, threads: int, raw_flow: bool, force: bool,
-              as_json: bool, quiet: bool, progress: bool, keep_going: bool = True, fps: str | None = None,
-              allow_truncated: bool = False, encoding: Any = None) -> Settings:
+def _settings(
+    method: Method,
+    weights: Path | None,
+    readout: float,
+    target: Target,
+    focal_px: float | None,
+    device: str,
+    precision: Precision,
+    scan: Scan,
+    *,
+    batch_size: str,
+    threads: int,
+    raw_flow: bool,
+    force: bool,
+    as_json: bool,
+    quiet: bool,
+    progress: bool,
+    keep_going: bool = True,
+    fps: str | None = None,
+    allow_truncated: bool = False,
+    encoding: Any = None,
+) -> Settings:
     from rsfix.methods.registry import MethodOptions
     from rsfix.pipeline.job import JobOptions
     from rsfix.pipeline.sinks import Encoding
@@ -82,23 +101,38 @@ def _settings(method: Method, weights: Path | None, readout: float, target: Targ
             rate = Fraction(fps)
         except (ValueError, ZeroDivisionError):
             raise UserError(f"--fps must be a number or a fraction like 30000/1001, got {fps!r}") from None
-    options = MethodOptions(weights=weights, readout=readout, target=target.value, focal_px=focal_px, device=device,
-                            precision=precision.value)
-    job = JobOptions(encoding=encoding or Encoding(), overwrite=force, fps=rate, allow_truncated=allow_truncated,
-                     raw_flow=raw_flow, scan=Scan(scan))
+    options = MethodOptions(
+        weights=weights,
+        readout=readout,
+        target=target.value,
+        focal_px=focal_px,
+        device=device,
+        precision=precision.value,
+    )
+    job = JobOptions(
+        encoding=encoding or Encoding(),
+        overwrite=force,
+        fps=rate,
+        allow_truncated=allow_truncated,
+        raw_flow=raw_flow,
+        scan=Scan(scan),
+    )
     return Settings(method.value, options, job, batch_size, threads, as_json, quiet, progress, keep_going)
 
 
 def build(s: Settings) -> tuple["Corrector", dict[str, Any], int]:
     """The corrector, its description for the summary, and the batch size (UserError on failure)."""
+    import cv2
+    import torch
+
+    from rsfix.methods.device import free_cores
     from rsfix.methods.registry import MethodError, build_corrector
 
-    if s.threads:
-        import cv2
-        import torch
-
-        torch.set_num_threads(s.threads)
-        cv2.setNumThreads(s.threads)
+    # --threads 0: the cores other processes leave free. Two compute threads on two cores
+    # that other jobs also use spin against each other (docs/performance.md, "Threads").
+    threads = s.threads or free_cores()
+    torch.set_num_threads(threads)
+    cv2.setNumThreads(threads)
     batch = _batch_size(s.batch_size)
     try:
         corrector = build_corrector(s.method, **vars(s.options))
@@ -127,9 +161,13 @@ def _batch_size(text: str) -> int | None:
 def _check_terminals(jobs: list["Job"]) -> None:
     """Refuse to read video from a terminal or to write binary video onto one."""
     if any(j.src == STDIO for j in jobs) and sys.stdin.isatty():
-        raise UserError("INPUT is '-' but standard input is a terminal; pipe a video in (cat in.mp4 | rsfix correct - ...)")
+        raise UserError(
+            "INPUT is '-' but standard input is a terminal; pipe a video in (cat in.mp4 | rsfix correct - ...)"
+        )
     if any(j.kind == "stdout" for j in jobs) and sys.stdout.isatty():
-        raise UserError("OUTPUT is '-' but standard output is a terminal; pipe it on (... -o - | ffplay -) or give a file")
+        raise UserError(
+            "OUTPUT is '-' but standard output is a terminal; pipe it on (... -o - | ffplay -) or give a file"
+        )
 
 
 def _run_one(job: "Job", corrector: "Corrector", s: Settings, batch: int) -> Any:
@@ -178,8 +216,13 @@ def run_jobs(jobs: list["Job"], s: Settings, single: bool) -> None:
                 break
     if not jobs and not s.quiet:
         typer.echo("no inputs to process in this shard", err=True)
-    report.report(summaries, as_json=s.as_json, quiet=s.quiet, stdout_has_video=any(j.kind == "stdout" for j in jobs),
-                  single=single)
+    report.report(
+        summaries,
+        as_json=s.as_json,
+        quiet=s.quiet,
+        stdout_has_video=any(j.kind == "stdout" for j in jobs),
+        single=single,
+    )
     failures = sum(m["status"] == "failed" for m in summaries)
     if failures:
         if not s.quiet:
@@ -202,8 +245,21 @@ def parse_shard(text: str | None) -> tuple[int, int] | None:
 
 
 def correct(
-    inputs: Annotated[list[str], typer.Argument(help="Video file(s), image folder(s), or - for stdin.", show_default=False)],
-    output: Annotated[str, typer.Option("--output", "-o", help="FILE.mp4 (container from the suffix), DIR/ (one output per input, see --name), DIR/%06d.png (an image sequence), or - for stdout (Matroska).", show_default=False)],
+    inputs: Annotated[
+        list[str], typer.Argument(help="Video file(s), image folder(s), or - for stdin.", show_default=False)
+    ],
+    output: Annotated[
+        str,
+        typer.Option(
+            "--output",
+            "-o",
+            help=(
+                "FILE.mp4 (container from the suffix), DIR/ (one output per input, see --name), DIR/%06d.png "
+                "(an image sequence), or - for stdout (Matroska)."
+            ),
+            show_default=False,
+        ),
+    ],
     method: MethodOpt = Method.auto,
     weights: WeightsOpt = None,
     scan: ScanOpt = Scan.top_to_bottom,
@@ -214,19 +270,55 @@ def correct(
     precision: PrecisionOpt = Precision.auto,
     batch_size: BatchOpt = "auto",
     threads: ThreadsOpt = 0,
-    codec: Annotated[str, typer.Option(help="Video encoder (ffmpeg name); auto: libx265 (10-bit) for 10-bit inputs, else libx264.", rich_help_panel=P_ENCODE)] = "auto",
-    crf: Annotated[int, typer.Option(help="Constant rate factor (lower = better, 18 ~ visually lossless).", rich_help_panel=P_ENCODE)] = 18,
+    codec: Annotated[
+        str,
+        typer.Option(
+            help="Video encoder (ffmpeg name); auto: libx265 (10-bit) for 10-bit inputs, else libx264.",
+            rich_help_panel=P_ENCODE,
+        ),
+    ] = "auto",
+    crf: Annotated[
+        int,
+        typer.Option(help="Constant rate factor (lower = better, 18 ~ visually lossless).", rich_help_panel=P_ENCODE),
+    ] = 18,
     preset: Annotated[str, typer.Option(help="Encoder speed preset (x264/x265).", rich_help_panel=P_ENCODE)] = "medium",
-    pix_fmt: Annotated[str, typer.Option("--pix-fmt", help="Output pixel format; auto: yuv420p10le for 10-bit inputs, else yuv420p (odd sizes are padded by one pixel).", rich_help_panel=P_ENCODE)] = "auto",
-    fps: Annotated[Optional[str], typer.Option(help="Frame rate of image-folder inputs (e.g. 30000/1001; default 30).", rich_help_panel=P_ENCODE)] = None,
+    pix_fmt: Annotated[
+        str,
+        typer.Option(
+            "--pix-fmt",
+            help=(
+                "Output pixel format; auto: yuv420p10le for 10-bit inputs, else yuv420p (odd sizes are padded "
+                "by one pixel)."
+            ),
+            rich_help_panel=P_ENCODE,
+        ),
+    ] = "auto",
+    fps: Annotated[
+        Optional[str],
+        typer.Option(help="Frame rate of image-folder inputs (e.g. 30000/1001; default 30).", rich_help_panel=P_ENCODE),
+    ] = None,
     save_flow: SaveFlowOpt = False,
     flow_dir: FlowDirOpt = None,
     raw_flow: RawFlowOpt = False,
     name: NameOpt = "{stem}{ext}",
-    shard: Annotated[Optional[str], typer.Option("--shard", help="Process only shard i of n (0-based, e.g. 2/8) of the sorted inputs, for job arrays.", rich_help_panel=P_OUTPUT)] = None,
+    shard: Annotated[
+        Optional[str],
+        typer.Option(
+            "--shard",
+            help="Process only shard i of n (0-based, e.g. 2/8) of the sorted inputs, for job arrays.",
+            rich_help_panel=P_OUTPUT,
+        ),
+    ] = None,
     skip_existing: SkipOpt = False,
     keep_going: KeepGoingOpt = True,
-    allow_truncated: Annotated[bool, typer.Option("--allow-truncated", help="Correct the readable part of a truncated video instead of failing.", rich_help_panel=P_OUTPUT)] = False,
+    allow_truncated: Annotated[
+        bool,
+        typer.Option(
+            "--allow-truncated",
+            help="Correct the readable part of a truncated video instead of failing.",
+            rich_help_panel=P_OUTPUT,
+        ),
+    ] = False,
     as_json: JsonOpt = False,
     quiet: QuietOpt = False,
     progress: ProgressOpt = False,
@@ -234,23 +326,59 @@ def correct(
 ) -> None:
     """Correct rolling shutter in videos or image sequences.
 
-    Output frame i is the global-shutter image at the first scanline of input frame i, made from frames (i-1, i); frame 0 from the pair (0, 1). Audio, exact frame rate and rotation metadata are kept. rsfix never writes over an input, and --force replaces only the files this run writes.
+    Output frame i is the global-shutter image at the first scanline of input frame i, made from
+    frames (i-1, i); frame 0 from the pair (0, 1). Frame times, every audio and subtitle track,
+    rotation, colour tags and bit depth are kept. rsfix never writes over an input, and --force
+    replaces only the files this run writes.
     """
     from rsfix.cli.paths import plan
     from rsfix.pipeline.sinks import Encoding
 
-    s = _settings(method, weights, readout, target, focal_px, device, precision, scan, batch_size=batch_size,
-                  threads=threads, raw_flow=raw_flow, force=force, as_json=as_json, quiet=quiet, progress=progress,
-                  keep_going=keep_going, fps=fps, allow_truncated=allow_truncated,
-                  encoding=Encoding(codec=codec, crf=crf, preset=preset, pix_fmt=pix_fmt))
-    jobs = plan(inputs, output, name=name, shard=parse_shard(shard), flow_dir=flow_dir, save_flow=save_flow,
-                force=force, skip_existing=skip_existing)
+    s = _settings(
+        method,
+        weights,
+        readout,
+        target,
+        focal_px,
+        device,
+        precision,
+        scan,
+        batch_size=batch_size,
+        threads=threads,
+        raw_flow=raw_flow,
+        force=force,
+        as_json=as_json,
+        quiet=quiet,
+        progress=progress,
+        keep_going=keep_going,
+        fps=fps,
+        allow_truncated=allow_truncated,
+        encoding=Encoding(codec=codec, crf=crf, preset=preset, pix_fmt=pix_fmt),
+    )
+    jobs = plan(
+        inputs,
+        output,
+        name=name,
+        shard=parse_shard(shard),
+        flow_dir=flow_dir,
+        save_flow=save_flow,
+        force=force,
+        skip_existing=skip_existing,
+    )
     run_jobs(jobs, s, single=len(inputs) == 1 and shard is None)
 
 
 def frames(
     folder: Annotated[str, typer.Argument(help="Folder of images (natural sort order).", show_default=False)],
-    output: Annotated[str, typer.Option("--output", "-o", help="Output folder: same file names and formats (other files there are left alone).", show_default=False)],
+    output: Annotated[
+        str,
+        typer.Option(
+            "--output",
+            "-o",
+            help="Output folder: same file names and formats (other files there are left alone).",
+            show_default=False,
+        ),
+    ],
     method: MethodOpt = Method.auto,
     weights: WeightsOpt = None,
     scan: ScanOpt = Scan.top_to_bottom,
@@ -275,10 +403,32 @@ def frames(
 
     if folder == STDIO or not Path(folder).is_dir():
         raise UserError(f"{folder}: not a folder (rsfix frames takes a folder of images; use rsfix correct for videos)")
-    s = _settings(method, weights, readout, target, focal_px, device, precision, scan, batch_size=batch_size,
-                  threads=threads, raw_flow=raw_flow, force=force, as_json=as_json, quiet=quiet, progress=progress)
-    jobs = plan([folder], output, command="frames", flow_dir=flow_dir, save_flow=save_flow, force=force,
-                skip_existing=skip_existing)
+    s = _settings(
+        method,
+        weights,
+        readout,
+        target,
+        focal_px,
+        device,
+        precision,
+        scan,
+        batch_size=batch_size,
+        threads=threads,
+        raw_flow=raw_flow,
+        force=force,
+        as_json=as_json,
+        quiet=quiet,
+        progress=progress,
+    )
+    jobs = plan(
+        [folder],
+        output,
+        command="frames",
+        flow_dir=flow_dir,
+        save_flow=save_flow,
+        force=force,
+        skip_existing=skip_existing,
+    )
     run_jobs(jobs, s, single=True)
 
 

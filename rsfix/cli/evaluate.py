@@ -1,4 +1,5 @@
 """``rsfix eval``: PSNR / SSIM of any registered method (and identity) on datasets or simulated pairs."""
+
 from __future__ import annotations
 
 import json
@@ -23,23 +24,69 @@ def _table(summary: dict[str, dict[str, float]], title: str) -> None:
     for col in ("method", "pairs", "PSNR dB", "PSNR masked dB", "SSIM", "SSIM (paper)"):
         t.add_column(col, justify="left" if col == "method" else "right")
     for name, r in summary.items():
-        t.add_row(name, str(int(r["pairs"])), f"{r['psnr']:.2f}", f"{r['psnr_masked']:.2f}", f"{r['ssim']:.4f}", f"{r['ssim_paper']:.4f}")
+        t.add_row(
+            name,
+            str(int(r["pairs"])),
+            f"{r['psnr']:.2f}",
+            f"{r['psnr_masked']:.2f}",
+            f"{r['ssim']:.4f}",
+            f"{r['ssim_paper']:.4f}",
+        )
     Console().print(t)
 
 
 def eval_command(
-    method: Annotated[Optional[list[EvalMethod]], typer.Option("--method", "-m", help="Methods to score (repeatable); identity is always reported.")] = None,
-    weights: Annotated[Optional[Path], typer.Option("--weights", "-w", help="SUNet weights (.safetensors or official .pth) for --method sunet.")] = None,
-    hybrid_weights: Annotated[Optional[Path], typer.Option("--hybrid-weights", help="Hybrid weights for --method hybrid (rsfix ships none yet).")] = None,
-    data: Annotated[Optional[Path], typer.Option("--data", help="Carla-RS / Fastec-RS / synth folder (full-size pairs).")] = None,
-    pairs: Annotated[Optional[Path], typer.Option("--pairs", help="A folder of pair folders (rs_0.png, rs_1.png, gs_first.png, optional gs_middle.png and other methods' <name>_first.png outputs, scored too); per-pair and per-subset table (subset: the folder name before '-').")] = None,
-    target: Annotated[str, typer.Option("--target", help="first or middle scanline (--pairs: gs_<target>.png; --synth-val: the pairs' target).")] = "first",
-    realism: Annotated[str, typer.Option("--realism", help="Simulator preset of --synth-val pairs: clean, or driving / handheld (calibrated on real pairs, docs/realistic-sim.md).")] = "clean",
-    synth_val: Annotated[int, typer.Option(help="Render N held-out simulator pairs (textures='val', unseen seeds).")] = 0,
+    method: Annotated[
+        Optional[list[EvalMethod]],
+        typer.Option("--method", "-m", help="Methods to score (repeatable); identity is always reported."),
+    ] = None,
+    weights: Annotated[
+        Optional[Path],
+        typer.Option("--weights", "-w", help="SUNet weights (.safetensors or official .pth) for --method sunet."),
+    ] = None,
+    hybrid_weights: Annotated[
+        Optional[Path],
+        typer.Option("--hybrid-weights", help="Hybrid weights for --method hybrid (rsfix ships none yet)."),
+    ] = None,
+    data: Annotated[
+        Optional[Path], typer.Option("--data", help="Carla-RS / Fastec-RS / synth folder (full-size pairs).")
+    ] = None,
+    pairs: Annotated[
+        Optional[Path],
+        typer.Option(
+            "--pairs",
+            help=(
+                "A folder of pair folders (rs_0.png, rs_1.png, gs_first.png, optional gs_middle.png and other "
+                "methods' <name>_first.png outputs, scored too); per-pair and per-subset table (subset: the "
+                "folder name before '-')."
+            ),
+        ),
+    ] = None,
+    target: Annotated[
+        str,
+        typer.Option(
+            "--target", help="first or middle scanline (--pairs: gs_<target>.png; --synth-val: the pairs' target)."
+        ),
+    ] = "first",
+    realism: Annotated[
+        str,
+        typer.Option(
+            "--realism",
+            help=(
+                "Simulator preset of --synth-val pairs: clean, or driving / handheld (calibrated on real pairs, "
+                "docs/realistic-sim.md)."
+            ),
+        ),
+    ] = "clean",
+    synth_val: Annotated[
+        int, typer.Option(help="Render N held-out simulator pairs (textures='val', unseen seeds).")
+    ] = 0,
     motion: Annotated[Motion, typer.Option(help="Camera motion of --synth-val pairs.")] = Motion.smooth,
     synth_width: Annotated[int, typer.Option(help="Width of --synth-val pairs.")] = 320,
     synth_height: Annotated[int, typer.Option(help="Height of --synth-val pairs.")] = 240,
-    readout: Annotated[float, typer.Option(help="Readout/frame period for the flow methods (and of --synth-val pairs).")] = 1.0,
+    readout: Annotated[
+        float, typer.Option(help="Readout/frame period for the flow methods (and of --synth-val pairs).")
+    ] = 1.0,
     limit: Annotated[int, typer.Option(help="Score at most N pairs (0 = all).")] = 0,
     device: Annotated[str, typer.Option(help="Device for SUNet: cpu, cuda, cuda:1, mps.")] = "cpu",
     precision: Annotated[Precision, typer.Option(help="SUNet's precision, as for rsfix correct.")] = Precision.auto,
@@ -88,8 +135,16 @@ def eval_command(
     for name in methods:
         files = {"sunet": weights, "hybrid": hybrid_weights}
         try:
-            runners.append(build_method(name, weights=files.get(name, weights if name == "auto" else None),
-                                        readout=readout, target=target, device=device, precision=precision.value))
+            runners.append(
+                build_method(
+                    name,
+                    weights=files.get(name, weights if name == "auto" else None),
+                    readout=readout,
+                    target=target,
+                    device=device,
+                    precision=precision.value,
+                )
+            )
         except MethodError as e:
             raise UserError(str(e)) from None
     if data is not None:
@@ -118,7 +173,10 @@ def eval_command(
             writer = csvlib.writer(f)
             writer.writerow(["pair", "subset", "method", "psnr", "psnr_masked", "ssim", "ssim_paper"])
             for s in scores:
-                writer.writerow([s.pair, s.subset, s.method] + [f"{getattr(s, k):.6f}" for k in ("psnr", "psnr_masked", "ssim", "ssim_paper")])
+                writer.writerow(
+                    [s.pair, s.subset, s.method]
+                    + [f"{getattr(s, k):.6f}" for k in ("psnr", "psnr_masked", "ssim", "ssim_paper")]
+                )
         tmp.replace(csv)
     if as_json:
         out = {"data": title, "methods": summary}

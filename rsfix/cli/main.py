@@ -3,6 +3,7 @@
 Nothing heavy (torch, cv2, av) is imported at module level so ``rsfix --version`` and
 ``--help`` answer instantly.
 """
+
 from __future__ import annotations
 
 import importlib

@@ -1,4 +1,5 @@
 """Options that several commands share (typer reads them from the signatures), and their choices."""
+
 from __future__ import annotations
 
 from enum import Enum
@@ -28,22 +29,146 @@ def _method_help() -> str:
 
 
 MethodOpt = Annotated[Method, typer.Option("--method", "-m", help=_method_help(), rich_help_panel=P_METHOD)]
-WeightsOpt = Annotated[Optional[Path], typer.Option("--weights", "-w", help="Official pre_net_G.pth or rsfix .safetensors (sunet, hybrid; default: the shipped model).", rich_help_panel=P_METHOD)]
-ScanOpt = Annotated[Scan, typer.Option("--scan", help="Sensor readout direction; frames are turned so the method sees top-to-bottom, and turned back.", rich_help_panel=P_METHOD)]
-ReadoutOpt = Annotated[float, typer.Option("--readout", help="Readout time as a fraction of the frame period, 0 <= r <= 1 (flow methods; SUNet is trained for 1.0).", rich_help_panel=P_METHOD)]
-TargetOpt = Annotated[Target, typer.Option("--target", help="Time of the output frame: first or middle scanline of the current frame (middle: flow methods only).", rich_help_panel=P_METHOD)]
-FocalOpt = Annotated[Optional[float], typer.Option("--focal-px", help="Focal length in pixels for wobble (default: the frame width; a wrong value costs ~2 dB under vibration).", rich_help_panel=P_METHOD)]
-DeviceOpt = Annotated[str, typer.Option("--device", help="auto (CUDA, then MPS, then CPU), cpu, cuda, cuda:N, mps (used by sunet; an absent device is an error for every method).", rich_help_panel=P_COMPUTE)]
-PrecisionOpt = Annotated[Precision, typer.Option("--precision", help="auto: fp16/bf16 on GPU, bf16 on CPUs with AMX, else fp32.", rich_help_panel=P_COMPUTE)]
-ThreadsOpt = Annotated[int, typer.Option("--threads", min=0, help="CPU threads for the model and OpenCV (0: PyTorch's default, one per core). On a machine busy with other jobs, 1 is often faster.", rich_help_panel=P_COMPUTE)]
-BatchOpt = Annotated[str, typer.Option("--batch-size", help="auto or N pairs per forward pass (auto: fills the GPU, halving on out-of-memory; 1 on CPU).", rich_help_panel=P_COMPUTE)]
-SaveFlowOpt = Annotated[bool, typer.Option("--save-flow", help="Also write colour-coded undistortion flows of both frames (into OUTPUT.flow/ unless --flow-dir).", rich_help_panel=P_OUTPUT)]
-FlowDirOpt = Annotated[Optional[Path], typer.Option("--flow-dir", help="Folder for --save-flow (implies it).", rich_help_panel=P_OUTPUT)]
-RawFlowOpt = Annotated[bool, typer.Option("--raw-flow", help="With --save-flow, also write raw flows as .npy (HxWx2 float32, x then y).", rich_help_panel=P_OUTPUT)]
-JsonOpt = Annotated[bool, typer.Option("--json", help="Print a JSON summary (stdout, or stderr when stdout carries video).", rich_help_panel=P_OUTPUT)]
+WeightsOpt = Annotated[
+    Optional[Path],
+    typer.Option(
+        "--weights",
+        "-w",
+        help="Official pre_net_G.pth or rsfix .safetensors (sunet, hybrid; default: the shipped model).",
+        rich_help_panel=P_METHOD,
+    ),
+]
+ScanOpt = Annotated[
+    Scan,
+    typer.Option(
+        "--scan",
+        help="Sensor readout direction; frames are turned so the method sees top-to-bottom, and turned back.",
+        rich_help_panel=P_METHOD,
+    ),
+]
+ReadoutOpt = Annotated[
+    float,
+    typer.Option(
+        "--readout",
+        help="Readout time as a fraction of the frame period, 0 <= r <= 1 (flow methods; SUNet is trained for 1.0).",
+        rich_help_panel=P_METHOD,
+    ),
+]
+TargetOpt = Annotated[
+    Target,
+    typer.Option(
+        "--target",
+        help="Time of the output frame: first or middle scanline of the current frame (middle: flow methods only).",
+        rich_help_panel=P_METHOD,
+    ),
+]
+FocalOpt = Annotated[
+    Optional[float],
+    typer.Option(
+        "--focal-px",
+        help="Focal length in pixels for wobble (default: the frame width; a wrong value costs ~2 dB under vibration).",
+        rich_help_panel=P_METHOD,
+    ),
+]
+DeviceOpt = Annotated[
+    str,
+    typer.Option(
+        "--device",
+        help=(
+            "auto (CUDA, then MPS, then CPU), cpu, cuda, cuda:N, mps (used by sunet; an absent device is an "
+            "error for every method)."
+        ),
+        rich_help_panel=P_COMPUTE,
+    ),
+]
+PrecisionOpt = Annotated[
+    Precision,
+    typer.Option(
+        "--precision", help="auto: fp16/bf16 on GPU, bf16 on CPUs with AMX, else fp32.", rich_help_panel=P_COMPUTE
+    ),
+]
+ThreadsOpt = Annotated[
+    int,
+    typer.Option(
+        "--threads",
+        min=0,
+        help=(
+            "CPU threads for the model and OpenCV (0: the cores other processes leave free at start, at least "
+            "1; see docs/performance.md)."
+        ),
+        rich_help_panel=P_COMPUTE,
+    ),
+]
+BatchOpt = Annotated[
+    str,
+    typer.Option(
+        "--batch-size",
+        help="auto or N pairs per forward pass (auto: fills the GPU, halving on out-of-memory; 1 on CPU).",
+        rich_help_panel=P_COMPUTE,
+    ),
+]
+SaveFlowOpt = Annotated[
+    bool,
+    typer.Option(
+        "--save-flow",
+        help="Also write colour-coded undistortion flows of both frames (into OUTPUT.flow/ unless --flow-dir).",
+        rich_help_panel=P_OUTPUT,
+    ),
+]
+FlowDirOpt = Annotated[
+    Optional[Path], typer.Option("--flow-dir", help="Folder for --save-flow (implies it).", rich_help_panel=P_OUTPUT)
+]
+RawFlowOpt = Annotated[
+    bool,
+    typer.Option(
+        "--raw-flow",
+        help="With --save-flow, also write raw flows as .npy (HxWx2 float32, x then y).",
+        rich_help_panel=P_OUTPUT,
+    ),
+]
+JsonOpt = Annotated[
+    bool,
+    typer.Option(
+        "--json", help="Print a JSON summary (stdout, or stderr when stdout carries video).", rich_help_panel=P_OUTPUT
+    ),
+]
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar, no notes.", rich_help_panel=P_OUTPUT)]
-ProgressOpt = Annotated[bool, typer.Option("--progress", help="Show the progress bar even when stderr is not a terminal.", rich_help_panel=P_OUTPUT)]
-ForceOpt = Annotated[bool, typer.Option("--force", "-f", help="Overwrite the outputs this run writes (never other files).", rich_help_panel=P_OUTPUT)]
-NameOpt = Annotated[str, typer.Option("--name", help="With -o DIR/: each output's file name; fields {stem}, {ext} (the input's container), {name}. E.g. '{stem}_rsfix{ext}' to write next to the inputs.", rich_help_panel=P_OUTPUT)]
-SkipOpt = Annotated[bool, typer.Option("--skip-existing", help="Leave inputs whose output already exists (resume an interrupted batch or shard), like ffmpeg -n.", rich_help_panel=P_OUTPUT)]
-KeepGoingOpt = Annotated[bool, typer.Option("--keep-going/--fail-fast", help="After a failed input, go on with the others (exit 1 at the end if any failed) or stop at once.", rich_help_panel=P_OUTPUT)]
+ProgressOpt = Annotated[
+    bool,
+    typer.Option(
+        "--progress", help="Show the progress bar even when stderr is not a terminal.", rich_help_panel=P_OUTPUT
+    ),
+]
+ForceOpt = Annotated[
+    bool,
+    typer.Option(
+        "--force", "-f", help="Overwrite the outputs this run writes (never other files).", rich_help_panel=P_OUTPUT
+    ),
+]
+NameOpt = Annotated[
+    str,
+    typer.Option(
+        "--name",
+        help=(
+            "With -o DIR/: each output's file name; fields {stem}, {ext} (the input's container), {name}. E.g. "
+            "'{stem}_rsfix{ext}' to write next to the inputs."
+        ),
+        rich_help_panel=P_OUTPUT,
+    ),
+]
+SkipOpt = Annotated[
+    bool,
+    typer.Option(
+        "--skip-existing",
+        help="Leave inputs whose output already exists (resume an interrupted batch or shard), like ffmpeg -n.",
+        rich_help_panel=P_OUTPUT,
+    ),
+]
+KeepGoingOpt = Annotated[
+    bool,
+    typer.Option(
+        "--keep-going/--fail-fast",
+        help="After a failed input, go on with the others (exit 1 at the end if any failed) or stop at once.",
+        rich_help_panel=P_OUTPUT,
+    ),
+]

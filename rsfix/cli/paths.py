@@ -17,6 +17,7 @@ folder written may be, contain or lie inside an input folder, or receive a name 
 input; no two inputs may share an output. An existing output needs ``--force`` (or is left
 alone with ``--skip-existing``).
 """
+
 from __future__ import annotations
 
 import os
@@ -65,7 +66,12 @@ def render_name(template: str, src: str) -> str:
     if not name or Path(name).name != name or name in (".", ".."):
         raise UserError(f"--name {template!r} gives {name!r} for {src}: it must be a bare file name")
     if not folder and Path(name).suffix.lower() not in OUTPUT_SUFFIXES:
-        raise UserError(f"--name {template!r} gives {name!r} for {src}: it needs a video suffix ({', '.join(sorted(OUTPUT_SUFFIXES))})")
+        raise UserError(
+            (
+                f"--name {template!r} gives {name!r} for {src}: it needs a video suffix "
+                f"({', '.join(sorted(OUTPUT_SUFFIXES))})"
+            )
+        )
     return name
 
 
@@ -108,9 +114,16 @@ def _input_names(src: str) -> list[str] | None:
 
 
 def plan(
-    inputs: list[str], output: str, *, command: str = "correct", name: str = DEFAULT_NAME,
-    shard: tuple[int, int] | None = None, flow_dir: Path | None = None, save_flow: bool = False,
-    force: bool = False, skip_existing: bool = False,
+    inputs: list[str],
+    output: str,
+    *,
+    command: str = "correct",
+    name: str = DEFAULT_NAME,
+    shard: tuple[int, int] | None = None,
+    flow_dir: Path | None = None,
+    save_flow: bool = False,
+    force: bool = False,
+    skip_existing: bool = False,
 ) -> list[Job]:
     """The jobs of one command line, after every check (UserError with one line on the first problem).
 
@@ -131,7 +144,9 @@ def plan(
     several = len(inputs) > 1 or shard is not None
     if several and kind != "folder":
         what = {"stdout": "standard output", "sequence": "one image sequence", "file": "one file"}[kind]
-        raise UserError(f"{output}: {len(inputs)} inputs (or --shard) cannot go to {what}; give a folder, e.g. -o fixed/")
+        raise UserError(
+            f"{output}: {len(inputs)} inputs (or --shard) cannot go to {what}; give a folder, e.g. -o fixed/"
+        )
     if kind == "folder" and STDIO in inputs and command == "correct":
         raise UserError("stdin has no name to put in an output folder; give an output file (-o out.mkv) or -o -")
     ordered = sorted(inputs)
@@ -159,9 +174,13 @@ def _job(src: str, output: str, kind: str, command: str, name: str, force: bool)
         job = Job(src, STDIO, "stdout")
     elif kind == "file":
         if Path(output).suffix.lower() in IMAGE_SUFFIXES:
-            raise UserError(f"{output}: an image sequence is named with a frame number pattern, e.g. -o frames/%06d.png")
+            raise UserError(
+                f"{output}: an image sequence is named with a frame number pattern, e.g. -o frames/%06d.png"
+            )
         if Path(output).suffix.lower() not in OUTPUT_SUFFIXES:
-            raise UserError(f"{output}: unknown video suffix {Path(output).suffix!r}; use .mp4, .mkv or .mov (or DIR/ for a folder)")
+            raise UserError(
+                f"{output}: unknown video suffix {Path(output).suffix!r}; use .mp4, .mkv or .mov (or DIR/ for a folder)"
+            )
         job = Job(src, output, "video")
     elif kind == "sequence":
         pattern = Path(output).name
@@ -210,13 +229,17 @@ def _check_safety(jobs: list[Job], inputs: list[str], batch_folder: bool) -> Non
         for target, what in targets:
             t = target.resolve()
             if t in ins and what == "file":
-                raise UserError(f"{target}: the output would overwrite the input {target}; rsfix never writes over its "
-                                "input (choose another folder, or another name, e.g. --name '{stem}_rsfix{ext}')")
+                raise UserError(
+                    f"{target}: the output would overwrite the input {target}; rsfix never writes over its "
+                    "input (choose another folder, or another name, e.g. --name '{stem}_rsfix{ext}')"
+                )
             if what == "folder":
                 for d in in_dirs:
                     if _inside(t, d) or _inside(d, t):
                         rel = "is" if t == d else ("lies inside" if _inside(t, d) else "contains")
-                        raise UserError(f"{target}: the output folder {rel} the input folder {d}; choose a folder apart from it")
+                        raise UserError(
+                            f"{target}: the output folder {rel} the input folder {d}; choose a folder apart from it"
+                        )
                 if t in ins:
                     raise UserError(f"{target}: is an input file, not a folder to write frames into")
                 names = [frame_name(job.pattern, 0)] if job.pattern else (_input_names(job.src) or [])
@@ -227,9 +250,13 @@ def _check_safety(jobs: list[Job], inputs: list[str], batch_folder: bool) -> Non
                     rx = pattern_regex(job.pattern)
                     hit = next((p for p in ins if p.parent == t and rx.fullmatch(p.name)), None)
                     if hit is not None:
-                        raise UserError(f"{hit}: the image sequence would overwrite this input; write the frames elsewhere")
+                        raise UserError(
+                            f"{hit}: the image sequence would overwrite this input; write the frames elsewhere"
+                        )
             if t in seen:
-                raise UserError(f"{target}: both {seen[t]} and {job.src} would be written there; use --name with {{name}}")
+                raise UserError(
+                    f"{target}: both {seen[t]} and {job.src} would be written there; use --name with {{name}}"
+                )
             seen[t] = job.src
         if job.error is None and job.kind in ("video", "images"):
             _check_writable(Path(job.dst), make_parents=batch_folder)
@@ -252,7 +279,9 @@ def _existing(job: Job, force: bool, skip_existing: bool) -> Job:
     elif job.kind == "images":
         conflict = _image_folder_conflict(Path(job.dst), _input_names(job.src), job.pattern, force)
     if conflict is None and job.flow_dir is not None and job.flow_dir.is_dir() and any(job.flow_dir.iterdir()):
-        conflict = f"{job.flow_dir}: the flow folder exists and is not empty (use --force to overwrite, or --skip-existing)"
+        conflict = (
+            f"{job.flow_dir}: the flow folder exists and is not empty (use --force to overwrite, or --skip-existing)"
+        )
     if conflict is None or force:
         return job
     if skip_existing:

@@ -1,4 +1,5 @@
 """What the correction commands print: progress bars, one line per input, the ``--json`` summary."""
+
 from __future__ import annotations
 
 import json
@@ -13,6 +14,7 @@ if TYPE_CHECKING:
 
 def progress_bar(enabled: bool) -> Any:
     """A factory ``(total_frames, label) -> tqdm`` on stderr, hidden unless ``enabled``."""
+
     def make(total: int | None, label: str) -> Any:
         from tqdm import tqdm
 
@@ -26,10 +28,17 @@ def job_summary(job: "Job", stats: "JobStats", desc: dict[str, Any], batch_size:
     t = stats.times
     notes = list(desc.get("notes", [])) + stats.notes
     return {
-        "input": job.src, "output": job.dst, "status": "ok", "frames": stats.frames, "seconds": round(t.wall, 3),
-        "fps": round(stats.fps, 3), "batch_size": batch_size, **{k: v for k, v in desc.items() if k != "notes"},
+        "input": job.src,
+        "output": job.dst,
+        "status": "ok",
+        "frames": stats.frames,
+        "seconds": round(t.wall, 3),
+        "fps": round(stats.fps, 3),
+        "batch_size": batch_size,
+        **{k: v for k, v in desc.items() if k != "notes"},
         "busy_seconds": {"decode": round(t.decode, 3), "compute": round(t.compute, 3), "encode": round(t.encode, 3)},
-        "flow_scale_px": stats.flow_scale, "notes": notes,
+        "flow_scale_px": stats.flow_scale,
+        "notes": notes,
     }
 
 
@@ -43,7 +52,9 @@ def skipped(job: "Job") -> dict[str, Any]:
     return {"input": job.src, "output": job.dst, "status": "skipped", "reason": job.skip}
 
 
-def report(summaries: list[dict[str, Any]], *, as_json: bool, quiet: bool, stdout_has_video: bool, single: bool) -> None:
+def report(
+    summaries: list[dict[str, Any]], *, as_json: bool, quiet: bool, stdout_has_video: bool, single: bool
+) -> None:
     """Print the JSON summary (every input with its status) or one line per finished input.
 
     Failures were already printed, one ``rsfix: error:`` line each, as they happened.
@@ -61,7 +72,8 @@ def report(summaries: list[dict[str, Any]], *, as_json: bool, quiet: bool, stdou
             continue
         typer.echo(
             f"{m['input']} -> {m['output']}: {m['frames']} frames in {m['seconds']:.1f} s "
-            f"({m['fps']:.2f} frames/s, {m['method']})", err=True,
+            f"({m['fps']:.2f} frames/s, {m['method']})",
+            err=True,
         )
         for note in m["notes"]:
             typer.echo(f"  note: {note}", err=True)

@@ -9,6 +9,7 @@ and ``flow_valid`` [2, H, W] bool of pair (i-1, i) to frame i's ``gs_f``).
 A sequence is written into a hidden ``.seq_NNNN.partial`` folder and renamed when complete,
 so an interrupted run never leaves a half-written sequence that loaders would pick up.
 """
+
 from __future__ import annotations
 
 import sys
@@ -77,7 +78,15 @@ def _write_sequence(job: tuple[Path, int, Any, int, bool, int]) -> str:
             if flows and k > 0:
                 np.savez_compressed(partial / f"{k:04d}_flow.npz", flow=seq["flow"][k], flow_valid=seq["flow_valid"][k])
         meta = dict(seq["meta"])
-        meta.update({"width": cfg.width, "height": cfg.height, "sequence_index": index, "flows": flows, "generator": "rsfix synth"})
+        meta.update(
+            {
+                "width": cfg.width,
+                "height": cfg.height,
+                "sequence_index": index,
+                "flows": flows,
+                "generator": "rsfix synth",
+            }
+        )
         motion = meta["motion"]
         rows = [list(motion["omega"]) + list(motion["velocity"]) for _ in range(n_frames)]
         np.savetxt(partial / "gt_vel.log", np.asarray(rows), fmt="%.8f")
@@ -135,16 +144,48 @@ def synth_command(
     frames: Annotated[int, typer.Option("--frames", help="Frames per sequence.")] = 10,
     width: Annotated[int, typer.Option("--width", help="Image width in pixels.")] = 640,
     height: Annotated[int, typer.Option("--height", help="Image height in pixels.")] = 480,
-    gamma: Annotated[str, typer.Option("--gamma", help="Readout time / frame period: a number or a range a:b sampled per sequence.")] = "1.0",
-    motion: Annotated[str, typer.Option("--motion", help="Motion preset: smooth, vibration, mixed or rotation.")] = "mixed",
-    scene: Annotated[str, typer.Option("--scene", help="planes (background + foreground planes) or plane (one fronto-parallel plane).")] = "planes",
-    textures: Annotated[str, typer.Option("--textures", help="Texture set: train, val, procedural or all (see docs/data.md).")] = "train",
-    realism: Annotated[str, typer.Option("--realism", help="clean (exact renders), or a preset calibrated on real pairs: driving or handheld (docs/realistic-sim.md; replaces --motion and --scene, degrades the RS frames).")] = "clean",
+    gamma: Annotated[
+        str, typer.Option("--gamma", help="Readout time / frame period: a number or a range a:b sampled per sequence.")
+    ] = "1.0",
+    motion: Annotated[
+        str, typer.Option("--motion", help="Motion preset: smooth, vibration, mixed or rotation.")
+    ] = "mixed",
+    scene: Annotated[
+        str,
+        typer.Option("--scene", help="planes (background + foreground planes) or plane (one fronto-parallel plane)."),
+    ] = "planes",
+    textures: Annotated[
+        str, typer.Option("--textures", help="Texture set: train, val, procedural or all (see docs/data.md).")
+    ] = "train",
+    realism: Annotated[
+        str,
+        typer.Option(
+            "--realism",
+            help=(
+                "clean (exact renders), or a preset calibrated on real pairs: driving or handheld "
+                "(docs/realistic-sim.md; replaces --motion and --scene, degrades the RS frames)."
+            ),
+        ),
+    ] = "clean",
     seed: Annotated[int, typer.Option("--seed", help="Run seed; sequence i uses a seed derived from (seed, i).")] = 0,
     workers: Annotated[int, typer.Option("--workers", "-j", help="Parallel worker processes (over sequences).")] = 1,
-    flows: Annotated[bool, typer.Option("--flows", help="Also write ground-truth undistortion flows (%04d_flow.npz).")] = False,
-    layout: Annotated[str, typer.Option("--layout", help="carla: sequences seq_NNNN/ (Carla-RS layout); pairs: pair folders synth-NNNN/ with rs_0.png, rs_1.png, gs_first.png, gs_middle.png, as rsfix eval --pairs reads (--sequences pairs; pair i is seed + i).")] = "carla",
-    force: Annotated[bool, typer.Option("--force", help="Write into a non-empty folder, replacing its seq_* folders.")] = False,
+    flows: Annotated[
+        bool, typer.Option("--flows", help="Also write ground-truth undistortion flows (%04d_flow.npz).")
+    ] = False,
+    layout: Annotated[
+        str,
+        typer.Option(
+            "--layout",
+            help=(
+                "carla: sequences seq_NNNN/ (Carla-RS layout); pairs: pair folders synth-NNNN/ with rs_0.png, "
+                "rs_1.png, gs_first.png, gs_middle.png, as rsfix eval --pairs reads (--sequences pairs; pair i "
+                "is seed + i)."
+            ),
+        ),
+    ] = "carla",
+    force: Annotated[
+        bool, typer.Option("--force", help="Write into a non-empty folder, replacing its seq_* folders.")
+    ] = False,
 ) -> None:
     """Simulate rolling-shutter sequences with exact ground truth, in the Carla-RS layout."""
     if motion not in MOTION_CHOICES:
@@ -183,7 +224,9 @@ def synth_command(
         available_sources(textures)
     except FileNotFoundError as e:
         fail(str(e))
-    cfg = SynthConfig(width=width, height=height, gamma=gamma_value, motion=motion, scene=scene, textures=textures, realism=realism)
+    cfg = SynthConfig(
+        width=width, height=height, gamma=gamma_value, motion=motion, scene=scene, textures=textures, realism=realism
+    )
     out.mkdir(parents=True, exist_ok=True)
     if force:
         for old in (*out.glob("seq_*"), *out.glob("synth-*")):

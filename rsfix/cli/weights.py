@@ -1,4 +1,5 @@
 """``rsfix weights convert|info``: official checkpoints to rsfix safetensors, and what a file holds."""
+
 from __future__ import annotations
 
 import json
@@ -46,7 +47,10 @@ def convert(
         save_safetensors(sd, dst, dtype=torch.float16 if half else torch.float32, **meta)
     except OSError as e:
         raise UserError(f"cannot write {dst}: {e.strerror}") from None
-    typer.echo(f"wrote {dst} ({info.tensors} tensors, {info.parameters:,} parameters, dropped {len(info.dropped)} unused)", err=True)
+    typer.echo(
+        f"wrote {dst} ({info.tensors} tensors, {info.parameters:,} parameters, dropped {len(info.dropped)} unused)",
+        err=True,
+    )
 
 
 @weights_app.command("info")
@@ -85,7 +89,9 @@ def _auto_with(path: Path) -> str:
     is_shipped = shipped is not None and shipped.resolve() == path.resolve()
     without, _ = resolve("auto", MethodOptions())
     if is_shipped:
-        return f"rsfix correct --method auto runs {without} (this is the shipped file; --weights {path.name} runs {given})"
+        return (
+            f"rsfix correct --method auto runs {without} (this is the shipped file; --weights {path.name} runs {given})"
+        )
     return f"rsfix correct --method auto --weights {path.name} runs {given}; without --weights it runs {without}"
 
 

@@ -11,6 +11,7 @@ crop that drops rows would shift every remaining row's exposure time relative to
 (the first scanline of the full frame) by an amount the network cannot see. Cropping columns
 leaves the timing untouched (the paper trains on full-height x 256 crops).
 """
+
 from __future__ import annotations
 
 import json
@@ -65,7 +66,9 @@ def crop_columns(sample: dict[str, Any], x0: int, width: int) -> dict[str, Any]:
     return out
 
 
-def random_crop(sample: dict[str, Any], crop: tuple[int, int], generator: torch.Generator | None = None) -> dict[str, Any]:
+def random_crop(
+    sample: dict[str, Any], crop: tuple[int, int], generator: torch.Generator | None = None
+) -> dict[str, Any]:
     """Random crop (height, width) of a sample; the height must be the full image height.
 
     Raises ValueError otherwise (see the module docstring: dropping rows breaks the scanline
@@ -90,7 +93,11 @@ def _sequence_dirs(root: Path, marker: str) -> list[Path]:
     """Folders under ``root`` (recursively, sorted) holding a file named ``marker``."""
     if not root.is_dir():
         raise FileNotFoundError(f"dataset folder {root} does not exist")
-    return sorted(p.parent for p in root.rglob(marker) if not any(part.startswith(".") for part in p.parent.relative_to(root).parts))
+    return sorted(
+        p.parent
+        for p in root.rglob(marker)
+        if not any(part.startswith(".") for part in p.parent.relative_to(root).parts)
+    )
 
 
 def _frame_indices(folder: Path, pattern: str) -> list[int]:
@@ -109,7 +116,9 @@ class _PairFolders(Dataset):
     mask_name: str | None = None
     dataset_name = ""
 
-    def __init__(self, root: str | Path, split: str | None = None, target: str = "first", crop: tuple[int, int] | None = None) -> None:
+    def __init__(
+        self, root: str | Path, split: str | None = None, target: str = "first", crop: tuple[int, int] | None = None
+    ) -> None:
         _check_target(target)
         base = Path(root) / split if split else Path(root)
         self.root = base
@@ -127,7 +136,12 @@ class _PairFolders(Dataset):
         return len(self.pairs)
 
     def _meta(self, folder: Path, frame: int) -> dict[str, Any]:
-        return {"sequence": str(folder.relative_to(self.root)), "frame": frame, "gamma": 1.0, "motion": self.dataset_name}
+        return {
+            "sequence": str(folder.relative_to(self.root)),
+            "frame": frame,
+            "gamma": 1.0,
+            "motion": self.dataset_name,
+        }
 
     def __getitem__(self, index: int) -> dict[str, Any]:
         folder, i, j = self.pairs[index]
@@ -189,7 +203,12 @@ class SynthFolder(_PairFolders):
 
     def _meta(self, folder: Path, frame: int) -> dict[str, Any]:
         info = json.loads((folder / "meta.json").read_text())
-        return {"sequence": str(folder.relative_to(self.root)), "frame": frame, "gamma": float(info["gamma"]), "motion": str(info["motion_kind"])}
+        return {
+            "sequence": str(folder.relative_to(self.root)),
+            "frame": frame,
+            "gamma": float(info["gamma"]),
+            "motion": str(info["motion_kind"]),
+        }
 
     def _extra(self, folder: Path, frame: int) -> dict[str, Any]:
         path = folder / ("%04d_flow.npz" % frame)
@@ -219,7 +238,12 @@ def pair_to_sample(pair: dict[str, Any], target: str = "first") -> dict[str, Any
         "rs": torch.from_numpy(np.ascontiguousarray(pair["rs"])).permute(0, 3, 1, 2).contiguous(),
         "gs": torch.from_numpy(np.ascontiguousarray(gs)).permute(2, 0, 1).contiguous(),
         "mask": torch.from_numpy(pair["mask"].astype(np.float32))[None],
-        "meta": {"sequence": f"synth-{pair['meta']['seed']}", "frame": 1, "gamma": float(pair["meta"]["gamma"]), "motion": str(pair["meta"]["motion_kind"])},
+        "meta": {
+            "sequence": f"synth-{pair['meta']['seed']}",
+            "frame": 1,
+            "gamma": float(pair["meta"]["gamma"]),
+            "motion": str(pair["meta"]["motion_kind"]),
+        },
     }
     if target == "first":
         sample.update(flow_tensors(pair["flow"], pair["flow_valid"]))
@@ -244,7 +268,9 @@ class SynthStream(IterableDataset):
     def __init__(self, cfg: SynthConfig, seed: int, crop: tuple[int, int] | None = None, target: str = "first") -> None:
         _check_target(target)
         if crop is not None and crop[0] != cfg.height:
-            raise ValueError(f"crop height {crop[0]} must equal the image height {cfg.height}: RS rows carry their exposure time")
+            raise ValueError(
+                f"crop height {crop[0]} must equal the image height {cfg.height}: RS rows carry their exposure time"
+            )
         self.cfg = cfg
         self.seed = seed
         self.crop = crop
@@ -268,7 +294,9 @@ class SynthStream(IterableDataset):
             index += workers
 
 
-def open_dataset(root: str | Path, split: str | None = None, target: str = "first", crop: tuple[int, int] | None = None) -> Dataset:
+def open_dataset(
+    root: str | Path, split: str | None = None, target: str = "first", crop: tuple[int, int] | None = None
+) -> Dataset:
     """Open a folder by its layout: ``rsfix synth`` output (``meta.json`` beside ``gt_vel.log``),
     Carla-RS (``gt_vel.log``) or Fastec-RS (``meta.log``). Raises FileNotFoundError otherwise."""
     base = Path(root) / split if split else Path(root)

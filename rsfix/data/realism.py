@@ -20,6 +20,7 @@ camera at t_ref) by the rig's pitch and roll. Everything is drawn from the strea
 rsfix.data.synth hands in (scene, motion) or from the seed (degradations), so a seed renders
 the same pair every time; no global state.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -109,22 +110,66 @@ class RealismParams:
 # (docs/realistic-sim.md says how each range was set).
 PRESETS: dict[str, RealismParams] = {
     "driving": RealismParams(
-        kind="driving", cam_height=(1.5, 6.0), pitch_deg=(5.0, 35.0), roll_deg=3.0,
-        n_objects=(4, 10), object_depth=(4.0, 40.0), flat_prob=0.15, ground_contrast=(0.8, 1.3),
-        markings=0.8, facade_prob=0.7, grain=(0.0, 0.0), texel_px=(0.9, 1.2),
-        speed=(0.05, 0.3), yaw_deg=(1.0, 3.5), rot_deg=1.5, pan_prob=0.0, pan_deg=(0.0, 0.0),
-        shake_amp_deg=(0.05, 0.15), shake_freq=(0.2, 0.7), shake_components=(1, 2),
-        noise=(1.5, 3.0), shot=(0.3, 0.8), row_noise=(0.0, 0.3), defocus=(0.0, 0.5),
-        exposure=(0.0, 0.0), blur_samples=1, jpeg=None, gain_drift=0.01, wb_drift=0.003,
+        kind="driving",
+        cam_height=(1.5, 6.0),
+        pitch_deg=(5.0, 35.0),
+        roll_deg=3.0,
+        n_objects=(4, 10),
+        object_depth=(4.0, 40.0),
+        flat_prob=0.15,
+        ground_contrast=(0.8, 1.3),
+        markings=0.8,
+        facade_prob=0.7,
+        grain=(0.0, 0.0),
+        texel_px=(0.9, 1.2),
+        speed=(0.05, 0.3),
+        yaw_deg=(1.0, 3.5),
+        rot_deg=1.5,
+        pan_prob=0.0,
+        pan_deg=(0.0, 0.0),
+        shake_amp_deg=(0.05, 0.15),
+        shake_freq=(0.2, 0.7),
+        shake_components=(1, 2),
+        noise=(1.5, 3.0),
+        shot=(0.3, 0.8),
+        row_noise=(0.0, 0.3),
+        defocus=(0.0, 0.5),
+        exposure=(0.0, 0.0),
+        blur_samples=1,
+        jpeg=None,
+        gain_drift=0.01,
+        wb_drift=0.003,
     ),
     "handheld": RealismParams(
-        kind="handheld", cam_height=(1.0, 1.8), pitch_deg=(-8.0, 12.0), roll_deg=3.0,
-        n_objects=(1, 5), object_depth=(3.0, 12.0), flat_prob=0.1, ground_contrast=(0.4, 1.0),
-        markings=0.2, facade_prob=0.5, grain=(0.0, 0.0), texel_px=(0.9, 1.2),
-        speed=(0.2, 0.8), yaw_deg=(0.0, 1.5), rot_deg=0.5, pan_prob=0.15, pan_deg=(2.0, 5.0),
-        shake_amp_deg=(0.03, 0.2), shake_freq=(0.5, 2.0), shake_components=(1, 3),
-        noise=(2.0, 3.5), shot=(0.3, 0.8), row_noise=(0.2, 0.8), defocus=(0.0, 0.3),
-        exposure=(0.0, 0.08), blur_samples=3, jpeg=(92, 98), gain_drift=0.03, wb_drift=0.005,
+        kind="handheld",
+        cam_height=(1.0, 1.8),
+        pitch_deg=(-8.0, 12.0),
+        roll_deg=3.0,
+        n_objects=(1, 5),
+        object_depth=(3.0, 12.0),
+        flat_prob=0.1,
+        ground_contrast=(0.4, 1.0),
+        markings=0.2,
+        facade_prob=0.5,
+        grain=(0.0, 0.0),
+        texel_px=(0.9, 1.2),
+        speed=(0.2, 0.8),
+        yaw_deg=(0.0, 1.5),
+        rot_deg=0.5,
+        pan_prob=0.15,
+        pan_deg=(2.0, 5.0),
+        shake_amp_deg=(0.03, 0.2),
+        shake_freq=(0.5, 2.0),
+        shake_components=(1, 3),
+        noise=(2.0, 3.5),
+        shot=(0.3, 0.8),
+        row_noise=(0.2, 0.8),
+        defocus=(0.0, 0.3),
+        exposure=(0.0, 0.08),
+        blur_samples=3,
+        jpeg=(92, 98),
+        gain_drift=0.03,
+        wb_drift=0.005,
     ),
 }
 
@@ -154,7 +199,9 @@ def flat_texture(rng: np.random.Generator, h: int, w: int, sky: bool = False) ->
     shading (0.5-3 % amplitude; real walls and skies are never exactly flat). ``sky``: pale
     blue to grey, brighter, with a vertical gradient."""
     if sky:
-        base = np.array([0.55, 0.68, 0.85], np.float32) * rng.uniform(0.85, 1.15) + rng.uniform(-0.08, 0.08, 3).astype(np.float32)
+        base = np.array([0.55, 0.68, 0.85], np.float32) * rng.uniform(0.85, 1.15) + rng.uniform(-0.08, 0.08, 3).astype(
+            np.float32
+        )
         grey = rng.uniform(0.0, 0.8)  # overcast skies are grey
         base = (1.0 - grey) * base + grey * np.float32(base.mean())
         ramp = np.linspace(-1.0, 1.0, h, dtype=np.float32)[:, None, None] * np.float32(rng.uniform(0.0, 0.08))
@@ -190,7 +237,9 @@ def _paint_markings(rng: np.random.Generator, tex: np.ndarray, texel: float) -> 
         mask = np.maximum(mask, np.broadcast_to(across, (h, w)))
     # Antialias the painted edges (about one texel) so only the mip filter decides the blur.
     mask = cv2.GaussianBlur(mask, (0, 0), 0.7)[..., None]
-    paint = np.array([0.92, 0.92, 0.9] if rng.random() < 0.75 else [0.9, 0.75, 0.25], np.float32) * np.float32(rng.uniform(0.75, 1.0))
+    paint = np.array([0.92, 0.92, 0.9] if rng.random() < 0.75 else [0.9, 0.75, 0.25], np.float32) * np.float32(
+        rng.uniform(0.75, 1.0)
+    )
     return np.clip(out * (1.0 - mask) + paint * mask, 0.0, 1.0).astype(np.float32)
 
 
@@ -228,13 +277,23 @@ class _Builder:
     """Collects the planes of a scene built in the vehicle frame V and turns them into world
     (camera at t_ref) planes: X_world = rig^T X_V, rig = camera-to-vehicle rotation."""
 
-    def __init__(self, rng: np.random.Generator, cfg: SynthConfig, p: RealismParams, focal: float, rig: np.ndarray) -> None:
+    def __init__(
+        self, rng: np.random.Generator, cfg: SynthConfig, p: RealismParams, focal: float, rig: np.ndarray
+    ) -> None:
         self.rng, self.cfg, self.p, self.focal, self.rig = rng, cfg, p, focal, rig
         self.planes: list[Plane] = []
 
     def add(
-        self, origin: np.ndarray, e1: np.ndarray, e2: np.ndarray, depth: float, extent: tuple[float, float],
-        shape: tuple[Any, ...] | None, texture: str = "set", marked: bool = False, building: bool = False,
+        self,
+        origin: np.ndarray,
+        e1: np.ndarray,
+        e2: np.ndarray,
+        depth: float,
+        extent: tuple[float, float],
+        shape: tuple[Any, ...] | None,
+        texture: str = "set",
+        marked: bool = False,
+        building: bool = False,
     ) -> None:
         """A plane through ``origin`` (V) with in-plane axes e1, e2 (V), textured over ``extent``
         (scene units along e1, e2), one texel spanning texel_px pixels at ``depth``.
@@ -263,7 +322,9 @@ class _Builder:
                 grey = tex.mean(axis=2, keepdims=True)
                 sat = np.float32(rng.uniform(0.5, 1.0))
                 tex = sat * tex + (1.0 - sat) * grey
-                tex = np.clip(mean + np.float32(rng.uniform(*self.p.ground_contrast)) * (tex - mean), 0.0, 1.0).astype(np.float32)
+                tex = np.clip(mean + np.float32(rng.uniform(*self.p.ground_contrast)) * (tex - mean), 0.0, 1.0).astype(
+                    np.float32
+                )
             if marked and rng.random() < self.p.markings:
                 tex = _paint_markings(rng, tex, texel)
             if building and rng.random() < self.p.facade_prob:
@@ -312,14 +373,36 @@ def _ground_sky(b: _Builder, h: float, pitch: float, backdrop: tuple[float, floa
     # Reference depth of the ground: where the ray through the row 3/4 down the image meets it.
     down = pitch + np.arctan(0.25 * H / f)
     z_ref = float(np.clip(h / np.tan(max(down, 0.02)), 2.0, 60.0))
-    b.add(np.array([0.0, h, z_ref]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]), z_ref, (4.0 * z_ref, 8.0 * z_ref), None,
-          texture="ground", marked=True)
+    b.add(
+        np.array([0.0, h, z_ref]),
+        np.array([1.0, 0.0, 0.0]),
+        np.array([0.0, 0.0, 1.0]),
+        z_ref,
+        (4.0 * z_ref, 8.0 * z_ref),
+        None,
+        texture="ground",
+        marked=True,
+    )
     zb = rng.uniform(*backdrop)
     height = rng.uniform(*top)
-    b.add(np.array([0.0, h - height / 2.0, zb]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]), zb,
-          (1.5 * zb, height), _rectangle(50.0 * zb, height / 2.0), building=True)
-    b.add(np.array([0.0, 0.0, _SKY_DEPTH]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]), _SKY_DEPTH,
-          (2.0 * _SKY_DEPTH, 2.0 * _SKY_DEPTH), None, texture="sky")
+    b.add(
+        np.array([0.0, h - height / 2.0, zb]),
+        np.array([1.0, 0.0, 0.0]),
+        np.array([0.0, 1.0, 0.0]),
+        zb,
+        (1.5 * zb, height),
+        _rectangle(50.0 * zb, height / 2.0),
+        building=True,
+    )
+    b.add(
+        np.array([0.0, 0.0, _SKY_DEPTH]),
+        np.array([1.0, 0.0, 0.0]),
+        np.array([0.0, 1.0, 0.0]),
+        _SKY_DEPTH,
+        (2.0 * _SKY_DEPTH, 2.0 * _SKY_DEPTH),
+        None,
+        texture="sky",
+    )
 
 
 def _driving_scene(b: _Builder, h: float, pitch: float) -> None:
@@ -332,8 +415,15 @@ def _driving_scene(b: _Builder, h: float, pitch: float) -> None:
             x = side * rng.uniform(5.0, 15.0)
             z0, length, height = rng.uniform(-5.0, 15.0), rng.uniform(20.0, 120.0), rng.uniform(3.0, 25.0)
             zc = z0 + length / 2.0
-            b.add(np.array([x, h - height / 2.0, zc]), np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0]),
-                  float(np.hypot(x, max(z0, 5.0))), (length, height), _rectangle(length / 2.0, height / 2.0), building=True)
+            b.add(
+                np.array([x, h - height / 2.0, zc]),
+                np.array([0.0, 0.0, 1.0]),
+                np.array([0.0, 1.0, 0.0]),
+                float(np.hypot(x, max(z0, 5.0))),
+                (length, height),
+                _rectangle(length / 2.0, height / 2.0),
+                building=True,
+            )
     for _ in range(int(rng.integers(p.n_objects[0], p.n_objects[1] + 1))):
         _object(b, h, p.object_depth, lateral=8.0)
 
@@ -346,8 +436,15 @@ def _handheld_scene(b: _Builder, h: float, pitch: float) -> None:
     if rng.random() < 0.6:
         z, width, height = rng.uniform(6.0, 20.0), rng.uniform(5.0, 30.0), rng.uniform(3.0, 12.0)
         yaw = np.deg2rad(rng.uniform(-30.0, 30.0))
-        b.add(np.array([rng.uniform(-8.0, 8.0), h - height / 2.0, z]), np.array([np.cos(yaw), 0.0, np.sin(yaw)]),
-              np.array([0.0, 1.0, 0.0]), z, (width, height), _rectangle(width / 2.0, height / 2.0), building=True)
+        b.add(
+            np.array([rng.uniform(-8.0, 8.0), h - height / 2.0, z]),
+            np.array([np.cos(yaw), 0.0, np.sin(yaw)]),
+            np.array([0.0, 1.0, 0.0]),
+            z,
+            (width, height),
+            _rectangle(width / 2.0, height / 2.0),
+            building=True,
+        )
     for _ in range(int(rng.integers(p.n_objects[0], p.n_objects[1] + 1))):
         _object(b, h, p.object_depth, lateral=6.0)
 
@@ -361,7 +458,7 @@ def _shake(rng: np.random.Generator, p: RealismParams) -> dict[str, tuple[tuple[
     amp = weights * total
     freq = rng.uniform(*p.shake_freq, size=(k, 3))
     phase = rng.uniform(0.0, 2.0 * np.pi, size=(k, 3))
-    as_tuples = lambda a: tuple(tuple(float(x) for x in row) for row in a)
+    as_tuples = lambda a: tuple(tuple(float(x) for x in row) for row in a)  # noqa: E731
     return {"shake_amp": as_tuples(amp), "shake_freq": as_tuples(freq), "shake_phase": as_tuples(phase)}
 
 
@@ -384,7 +481,7 @@ def sample_scene_and_motion(
     (_driving_scene if p.kind == "driving" else _handheld_scene)(b, h, pitch)
 
     r = np.deg2rad(p.rot_deg)
-    sign = lambda: float(m_rng.choice([-1.0, 1.0]))
+    sign = lambda: float(m_rng.choice([-1.0, 1.0]))  # noqa: E731
     speed = m_rng.uniform(*p.speed)
     if p.kind == "driving":
         kind = "driving"
@@ -443,7 +540,9 @@ def sample_degradation(seed: int, cfg: SynthConfig) -> Degradation:
     )
 
 
-def capture(seed: int, camera: Camera, planes: list[Plane], frame: int, clean: np.ndarray, deg: Degradation) -> np.ndarray:
+def capture(
+    seed: int, camera: Camera, planes: list[Plane], frame: int, clean: np.ndarray, deg: Degradation
+) -> np.ndarray:
     """RS frame ``frame`` as a camera and codec deliver it, [H, W, 3] float32 RGB, multiples of 1/255.
 
     ``clean`` [H, W, 3] is the exact render of the frame. In the order of a real capture:
@@ -473,12 +572,22 @@ def capture(seed: int, camera: Camera, planes: list[Plane], frame: int, clean: n
     img = img + np.float32(deg.row_noise / 255.0) * rng.standard_normal((h, 1, 1), dtype=np.float32)
     u8 = np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
     if deg.jpeg_quality:
-        ok, buf = cv2.imencode(".jpg", cv2.cvtColor(u8, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, deg.jpeg_quality])
+        ok, buf = cv2.imencode(
+            ".jpg", cv2.cvtColor(u8, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, deg.jpeg_quality]
+        )
         if not ok:
             raise RuntimeError("JPEG encoding failed")
         u8 = cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
     return u8.astype(np.float32) * np.float32(1.0 / 255.0)
 
 
-__all__ = ["PRESETS", "Degradation", "RealismParams", "capture", "flat_texture", "params_of", "sample_degradation",
-           "sample_scene_and_motion"]
+__all__ = [
+    "PRESETS",
+    "Degradation",
+    "RealismParams",
+    "capture",
+    "flat_texture",
+    "params_of",
+    "sample_degradation",
+    "sample_scene_and_motion",
+]

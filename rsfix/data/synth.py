@@ -21,6 +21,7 @@ Geometry (all arrays numpy; docs/data.md has the full description):
   visible there when the target ray through that projection hits the same plane first (a ray
   meets a plane once, so "same plane" means "same point": an exact depth test).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -346,7 +347,13 @@ def _lookup(texture: np.ndarray, mu: np.ndarray, mv: np.ndarray) -> np.ndarray:
     rows = -(-n // 1024)
     maps = np.zeros((2, rows * 1024), np.float32)
     maps[0, :n], maps[1, :n] = mu, mv
-    col = cv2.remap(texture, maps[0].reshape(rows, 1024), maps[1].reshape(rows, 1024), cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
+    col = cv2.remap(
+        texture,
+        maps[0].reshape(rows, 1024),
+        maps[1].reshape(rows, 1024),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REFLECT_101,
+    )
     return col.reshape(-1, 3)[:n]
 
 
@@ -435,7 +442,9 @@ def project(camera: Camera, t: np.ndarray, points: np.ndarray) -> tuple[np.ndarr
     return np.stack([x, y], axis=-1), z
 
 
-def visible_from(camera: Camera, planes: list[Plane], t: np.ndarray, points: np.ndarray, plane_idx: np.ndarray) -> np.ndarray:
+def visible_from(
+    camera: Camera, planes: list[Plane], t: np.ndarray, points: np.ndarray, plane_idx: np.ndarray
+) -> np.ndarray:
     """True where points [..., 3] on planes ``plane_idx`` [...] are the nearest opaque hit of
     the ray from the camera centre at time ``t`` (scalar or [...]) through them (exact occlusion test)."""
     centre = camera_centre(camera, np.asarray(t)).astype(np.float32)
@@ -452,7 +461,9 @@ def _in_image(camera: Camera, xy: np.ndarray, z: np.ndarray) -> np.ndarray:
         return (z > 0) & (x >= -0.5) & (x <= camera.width - 0.5) & (y >= -0.5) & (y <= camera.height - 0.5)
 
 
-def rs_project(camera: Camera, frame: int, points: np.ndarray, iterations: int = 12) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def rs_project(
+    camera: Camera, frame: int, points: np.ndarray, iterations: int = 12
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Where RS frame ``frame`` images world points [..., 3]: the (continuous) row y* whose
     exposure time ``frame + gamma * y* / H`` projects the point onto row y*.
 
@@ -524,7 +535,12 @@ def _tilted_frame(rng: np.random.Generator, max_tilt_deg: float) -> tuple[np.nda
 
 
 def _plane(
-    rng: np.random.Generator, cfg: SynthConfig, focal: float, origin: np.ndarray, max_tilt_deg: float, extent_px: tuple[float, float]
+    rng: np.random.Generator,
+    cfg: SynthConfig,
+    focal: float,
+    origin: np.ndarray,
+    max_tilt_deg: float,
+    extent_px: tuple[float, float],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, int, int]:
     """Plane frame and texture size for a plane through ``origin`` covering ``extent_px`` (w, h) image pixels."""
     normal, e1, e2 = _tilted_frame(rng, max_tilt_deg)
@@ -625,7 +641,9 @@ def _gamma_range(gamma: float | tuple[float, float]) -> tuple[float, float]:
     return float(gamma), float(gamma)
 
 
-def _setup(seed: int, cfg: SynthConfig, motion: Motion | None, t_ref: float) -> tuple[Camera, list[Plane], dict[str, Any]]:
+def _setup(
+    seed: int, cfg: SynthConfig, motion: Motion | None, t_ref: float
+) -> tuple[Camera, list[Plane], dict[str, Any]]:
     """Camera, scene and meta of a seed. Separate random streams for gamma, motion and scene,
     so passing an explicit Motion keeps the seed's scene."""
     check_config(cfg)
@@ -697,7 +715,9 @@ def render_gs(camera: Camera, planes: list[Plane], t: float, points: bool = True
     return View(shade(planes, hits), hits, pts, times)
 
 
-def undistortion_flow(camera: Camera, planes: list[Plane], view: View, t_target: float) -> tuple[np.ndarray, np.ndarray]:
+def undistortion_flow(
+    camera: Camera, planes: list[Plane], view: View, t_target: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Flow [H, W, 2] (x, y) from each pixel of ``view`` to where its surface point appears in
     the GS image at ``t_target``, and validity [H, W] (point inside that image and not occluded)."""
     h, w = camera.height, camera.width
@@ -712,7 +732,9 @@ def recoverable_mask(camera: Camera, planes: list[Plane], target: View, frame: i
     """[H, W] bool: the GS target pixel's surface point is seen by RS frame ``frame``
     (projects inside that frame at its own row time and is not occluded there)."""
     xy, t, ok = rs_project(camera, frame, target.points)
-    return ok & _in_image(camera, xy, np.ones(t.shape)) & visible_from(camera, planes, t, target.points, target.hits.plane)
+    return (
+        ok & _in_image(camera, xy, np.ones(t.shape)) & visible_from(camera, planes, t, target.points, target.hits.plane)
+    )
 
 
 def render_pair(seed: int, cfg: SynthConfig, motion: Motion | None = None) -> dict[str, Any]:
@@ -755,7 +777,9 @@ def render_pair(seed: int, cfg: SynthConfig, motion: Motion | None = None) -> di
     }
 
 
-def render_sequence(seed: int, cfg: SynthConfig, n_frames: int, motion: Motion | None = None, flows: bool = False) -> dict[str, Any]:
+def render_sequence(
+    seed: int, cfg: SynthConfig, n_frames: int, motion: Motion | None = None, flows: bool = False
+) -> dict[str, Any]:
     """Render ``n_frames`` consecutive RS frames with their GS frames, deterministic from ``seed``.
 
     The world frame is the camera at the middle of the sequence. Returns ``rs``, ``gs_f``

@@ -15,6 +15,7 @@ Texture *sets* keep training and evaluation apart (the split rule of docs/data.m
 
 scikit-image's bundled photographs are reserved for evaluation and are never used here.
 """
+
 from __future__ import annotations
 
 import functools

@@ -9,6 +9,7 @@ builds, and the uint8 result is scored. Every pair is scored with PSNR (unmasked
 the sample's mask, CRM-style), scikit-image SSIM and the paper-compatible SSIM
 (:mod:`rsfix.evaluation.metrics`).
 """
+
 from __future__ import annotations
 
 import math
@@ -41,7 +42,9 @@ def _hwc(x: torch.Tensor) -> np.ndarray:
 
 def _uint8(x: torch.Tensor) -> np.ndarray:
     """[3, H, W] float [0, 1] -> HxWx3 uint8 (what a video decoder would hand the methods)."""
-    return np.ascontiguousarray((x.detach().float().clamp(0, 1) * 255.0 + 0.5).to(torch.uint8).permute(1, 2, 0).cpu().numpy())
+    return np.ascontiguousarray(
+        (x.detach().float().clamp(0, 1) * 255.0 + 0.5).to(torch.uint8).permute(1, 2, 0).cpu().numpy()
+    )
 
 
 class IdentityMethod:
@@ -106,8 +109,9 @@ def _name(sample: dict[str, Any], i: int) -> str:
     return f"pair{i:04d}"
 
 
-def evaluate(samples: Iterable[dict[str, Any]], methods: Sequence[Method], limit: int = 0,
-             progress: bool = False) -> list[PairScore]:
+def evaluate(
+    samples: Iterable[dict[str, Any]], methods: Sequence[Method], limit: int = 0, progress: bool = False
+) -> list[PairScore]:
     """Score every method on every sample (rsfix contract: rs [2,3,H,W], gs [3,H,W], mask [1,H,W])."""
     bar = None
     if progress:
@@ -151,8 +155,9 @@ def summarize(scores: Sequence[PairScore]) -> dict[str, dict[str, float]]:
     return out
 
 
-def synth_val_samples(n: int, width: int, height: int, motion: str, gamma: float = 1.0, realism: str = "clean",
-                      target: str = "first") -> Iterable[dict[str, Any]]:
+def synth_val_samples(
+    n: int, width: int, height: int, motion: str, gamma: float = 1.0, realism: str = "clean", target: str = "first"
+) -> Iterable[dict[str, Any]]:
     """``n`` simulator pairs with the held-out textures ('val') and seeds no training run uses
     (``render_pair(2**31 + i)``); ``realism``: a preset of :mod:`rsfix.data.realism`."""
     from rsfix.data.datasets import render_sample
@@ -198,8 +203,12 @@ def pair_folder_samples(root: str | Path, target: str = "first") -> Iterable[dic
                 if image.shape != _hwc(gs).shape:
                     raise ValueError(f"{path}: is {image.shape[1]}x{image.shape[0]}, not the pair's size")
                 refs[path.name[: -len(f"_{target}.png")]] = image
-        yield {"rs": rs, "gs": gs, "references": refs,
-               "meta": {"sequence": folder.name, "subset": folder.name.split("-")[0]}}
+        yield {
+            "rs": rs,
+            "gs": gs,
+            "references": refs,
+            "meta": {"sequence": folder.name, "subset": folder.name.split("-")[0]},
+        }
 
 
 def summarize_subsets(scores: Sequence[PairScore]) -> dict[str, dict[str, dict[str, float]]]:

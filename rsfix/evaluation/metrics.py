@@ -12,6 +12,7 @@ All functions take HxWx3 float RGB arrays in [0, 1] (float64 internally).
   computed per RGB channel and averaged over the whole map (borders included). Needed only
   to compare with published figures.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -48,8 +49,11 @@ def ssim(pred: np.ndarray, gt: np.ndarray) -> float:
     from skimage.metrics import structural_similarity
 
     p, g = _check(pred, gt)
-    return float(structural_similarity(p, g, channel_axis=-1, gaussian_weights=True, sigma=1.5,
-                                       use_sample_covariance=False, data_range=1.0))
+    return float(
+        structural_similarity(
+            p, g, channel_axis=-1, gaussian_weights=True, sigma=1.5, use_sample_covariance=False, data_range=1.0
+        )
+    )
 
 
 def paper_window(size: int = PAPER_WINDOW, sigma: float = PAPER_SIGMA, centre: float = PAPER_CENTRE) -> np.ndarray:

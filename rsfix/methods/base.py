@@ -11,6 +11,7 @@ of the *earlier* frame of its first pair.
 New methods register a builder in :mod:`rsfix.methods.registry`; the contract test
 (``tests/test_methods_contract.py``) then checks them with everything else.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -54,7 +55,9 @@ class Corrector(Protocol):
     @property
     def device(self) -> Any: ...
 
-    def correct_batch(self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray], want_flow: bool = False) -> list[Correction]:
+    def correct_batch(
+        self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray], want_flow: bool = False
+    ) -> list[Correction]:
         """Correct N pairs: ``prev[i]``, ``cur[i]`` are HxWx3 uint8 RGB frames of one size,
         top-to-bottom scan; returns N corrections at ``cur[i]``'s target time (flows only if
         ``want_flow`` and the method makes them)."""
@@ -70,8 +73,9 @@ class Corrector(Protocol):
         ...
 
 
-def correct_first_by_time_reversal(corrector: Corrector, first: np.ndarray, second: np.ndarray,
-                                   want_flow: bool = False) -> Correction:
+def correct_first_by_time_reversal(
+    corrector: Corrector, first: np.ndarray, second: np.ndarray, want_flow: bool = False
+) -> Correction:
     """Frame 0 for a method that can only target the later frame of a pair (SUNet).
 
     The time-reversed pair (second, first) with both frames flipped upside down is again a
@@ -79,8 +83,9 @@ def correct_first_by_time_reversal(corrector: Corrector, first: np.ndarray, seco
     flipped back, is the global-shutter image at the time of ``first``'s *last* scanline:
     undistorted like every other frame, up to one readout later than its nominal time.
     """
-    c = corrector.correct_batch([np.ascontiguousarray(second[::-1])], [np.ascontiguousarray(first[::-1])],
-                                want_flow=want_flow)[0]
+    c = corrector.correct_batch(
+        [np.ascontiguousarray(second[::-1])], [np.ascontiguousarray(first[::-1])], want_flow=want_flow
+    )[0]
     flip_y = np.array([1.0, -1.0], dtype=np.float32)
     # The pair was (second, first): its "prev" flow belongs to ``second``, so swap them back.
     flow_first = None if c.flow_cur is None else np.ascontiguousarray(c.flow_cur[::-1] * flip_y)

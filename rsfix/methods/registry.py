@@ -19,6 +19,7 @@ shipped SUNet file directly.
 
 Nothing heavy is imported here: each builder imports its method when it runs.
 """
+
 from __future__ import annotations
 
 import os
@@ -185,7 +186,9 @@ def _flow_builder(motion: str) -> Callable[[MethodOptions], "Corrector"]:
         from rsfix.methods.flow import FlowCorrector, FlowMethodConfig
 
         try:
-            return FlowCorrector(FlowMethodConfig(readout=o.readout, target=o.target, motion=motion, focal_px=o.focal_px))
+            return FlowCorrector(
+                FlowMethodConfig(readout=o.readout, target=o.target, motion=motion, focal_px=o.focal_px)
+            )
         except ValueError as e:
             raise MethodError(str(e)) from None
 
@@ -194,7 +197,9 @@ def _flow_builder(motion: str) -> Callable[[MethodOptions], "Corrector"]:
 
 def _need_learned_timing(o: MethodOptions, what: str) -> None:
     if not o.learned_ok:
-        raise MethodError(f"{what} is trained for readout 1.0 and target 'first' only; use the flow method for other values")
+        raise MethodError(
+            f"{what} is trained for readout 1.0 and target 'first' only; use the flow method for other values"
+        )
 
 
 def _build_sunet(o: MethodOptions) -> "Corrector":
@@ -220,7 +225,9 @@ def _build_hybrid(o: MethodOptions) -> "Corrector":
     check_device(o.device)  # the hybrid runs on the CPU (its flow part is OpenCV)
     weights = o.weights or shipped_file(HYBRID_WEIGHTS_NAME)
     if weights is None:
-        raise MethodError(f"the hybrid method needs a weights file (--weights PATH): rsfix ships no {HYBRID_WEIGHTS_NAME}")
+        raise MethodError(
+            f"the hybrid method needs a weights file (--weights PATH): rsfix ships no {HYBRID_WEIGHTS_NAME}"
+        )
     from rsfix.methods.hybrid.corrector import HybridCorrector, load_hybrid
 
     try:
@@ -233,12 +240,24 @@ def _build_hybrid(o: MethodOptions) -> "Corrector":
 METHODS: dict[str, MethodInfo] = {
     m.name: m
     for m in (
-        MethodInfo("flow", "OpenCV DIS optical flow + per-row timing; no weights, any readout and target",
-                   _flow_builder("constant")),
-        MethodInfo("wobble", "flow plus a camera-shake model fitted to each pair: fixes vibration jello, 4-6x slower",
-                   _flow_builder("wobble")),
-        MethodInfo("sunet", "SUNet (ICCV 2021), learned; needs weights (official pre_net_G.pth or rsfix's)",
-                   _build_sunet, learned=True),
-        MethodInfo("hybrid", "flow refined by a small network (experimental; needs weights)", _build_hybrid, learned=True),
+        MethodInfo(
+            "flow",
+            "OpenCV DIS optical flow + per-row timing; no weights, any readout and target",
+            _flow_builder("constant"),
+        ),
+        MethodInfo(
+            "wobble",
+            "flow plus a camera-shake model fitted to each pair: fixes vibration jello, 4-6x slower",
+            _flow_builder("wobble"),
+        ),
+        MethodInfo(
+            "sunet",
+            "SUNet (ICCV 2021), learned; needs weights (official pre_net_G.pth or rsfix's)",
+            _build_sunet,
+            learned=True,
+        ),
+        MethodInfo(
+            "hybrid", "flow refined by a small network (experimental; needs weights)", _build_hybrid, learned=True
+        ),
     )
 }

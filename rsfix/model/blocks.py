@@ -1,4 +1,5 @@
 """Layers shared by SUNet's encoder, flow estimators and decoders (no BatchNorm anywhere)."""
+
 from __future__ import annotations
 
 import torch

@@ -3,6 +3,7 @@
 Official key names map onto rsfix's modules by the rules in :data:`OFFICIAL_RULES`; tensors of
 modules the official forward pass never runs (or whose outputs it discards) are dropped.
 """
+
 from __future__ import annotations
 
 import re
@@ -36,20 +37,36 @@ OFFICIAL_RULES: list[Rule] = [
     (r"encoder\.conv_([0-3])\.net\.0" + _P, lambda m: f"encoder.levels.{m[1]}.conv.{m[2]}"),
     (r"encoder\.resnet_block_([0-3])\." + _RES + _P, lambda m: f"encoder.levels.{m[1]}.res.{_res(m, 2)}.{m[4]}"),
     # encoder_decoder_{stream}_{level}: level 1, 2, 3 = 1/16, 1/8, 1/4 -> flow.{level-1}.{stream}
-    (r"encoder_decoder_([01])_([123])\.flow_decoder\.conv([0-4])\.net\.0" + _P,
-     lambda m: f"flow.{int(m[2]) - 1}.{m[1]}.dense.{m[3]}.{m[4]}"),
-    (r"encoder_decoder_([01])_([123])\.flow_decoder\.predict_flow0" + _P, lambda m: f"flow.{int(m[2]) - 1}.{m[1]}.head.{m[3]}"),
-    (r"encoder_decoder_([01])_([123])\.flow_sup_decoder\.deconv2" + _P, lambda m: f"flow.{int(m[2]) - 1}.{m[1]}.upsample.{m[3]}"),
+    (
+        r"encoder_decoder_([01])_([123])\.flow_decoder\.conv([0-4])\.net\.0" + _P,
+        lambda m: f"flow.{int(m[2]) - 1}.{m[1]}.dense.{m[3]}.{m[4]}",
+    ),
+    (
+        r"encoder_decoder_([01])_([123])\.flow_decoder\.predict_flow0" + _P,
+        lambda m: f"flow.{int(m[2]) - 1}.{m[1]}.head.{m[3]}",
+    ),
+    (
+        r"encoder_decoder_([01])_([123])\.flow_sup_decoder\.deconv2" + _P,
+        lambda m: f"flow.{int(m[2]) - 1}.{m[1]}.upsample.{m[3]}",
+    ),
     (r"encoder_decoder_[01]_4\..*", None),  # the 1/2-level flow estimator is never run
     # image_decoder_{1,2,3} = decoders at 1/8, 1/4, 1/2 -> decoders.{0,1,2}
-    (r"image_decoder_([123])\.resnet_block_0\." + _RES + _P, lambda m: f"decoders.{int(m[1]) - 1}.stream_res.{_res(m, 2)}.{m[4]}"),
-    (r"image_decoder_([123])\.resnet_block_m\." + _RES + _P, lambda m: f"decoders.{int(m[1]) - 1}.fused_res.{_res(m, 2)}.{m[4]}"),
+    (
+        r"image_decoder_([123])\.resnet_block_0\." + _RES + _P,
+        lambda m: f"decoders.{int(m[1]) - 1}.stream_res.{_res(m, 2)}.{m[4]}",
+    ),
+    (
+        r"image_decoder_([123])\.resnet_block_m\." + _RES + _P,
+        lambda m: f"decoders.{int(m[1]) - 1}.fused_res.{_res(m, 2)}.{m[4]}",
+    ),
     (r"image_decoder_([123])\.pred_im_0\.conv1" + _P, lambda m: f"decoders.{int(m[1]) - 1}.stream_head.conv.{m[2]}"),
     (r"image_decoder_([123])\.pred_im_m\.conv1" + _P, lambda m: f"decoders.{int(m[1]) - 1}.fused_head.conv.{m[2]}"),
     (r"image_decoder_[123]\.(resnet_block_1|pred_im_1)\..*", None),  # never used upstream
     (r"image_decoder_3\.(upconv|deconv)_[01m]\..*", None),  # run upstream, outputs discarded
-    (r"image_decoder_([12])\.upconv_([01m])\.net\.0\.net\.0" + _P,
-     lambda m: f"decoders.{int(m[1]) - 1}.upconv.{_BRANCH[m[2]]}.conv.{m[3]}"),
+    (
+        r"image_decoder_([12])\.upconv_([01m])\.net\.0\.net\.0" + _P,
+        lambda m: f"decoders.{int(m[1]) - 1}.upconv.{_BRANCH[m[2]]}.conv.{m[3]}",
+    ),
     (r"image_decoder_([12])\.deconv_([01m])" + _P, lambda m: f"decoders.{int(m[1]) - 1}.deconv.{_BRANCH[m[2]]}.{m[3]}"),
     (r"resizeX2" + _P, lambda m: f"refine.{m[1]}"),
     (r"deconv2" + _P, None),  # never used upstream
@@ -82,14 +99,18 @@ def _translate(name: str) -> tuple[bool, str | None]:
     return False, None
 
 
-def map_official_state_dict(official: Mapping[str, torch.Tensor], model: SUNet) -> tuple[dict[str, torch.Tensor], list[str]]:
+def map_official_state_dict(
+    official: Mapping[str, torch.Tensor], model: SUNet
+) -> tuple[dict[str, torch.Tensor], list[str]]:
     """Map an official state_dict onto ``model``'s names, checking names and shapes.
 
     Returns (rsfix state_dict, dropped official keys). Raises CheckpointError naming the
     unexpected, missing or mis-shaped tensors.
     """
     if not any(isinstance(k, str) and k.startswith(("encoder.conv_e.", "encoder_decoder_")) for k in official):
-        raise CheckpointError("not a SUNet checkpoint: none of its tensors has an official SUNet name (e.g. encoder.conv_e.net.0.weight)")
+        raise CheckpointError(
+            "not a SUNet checkpoint: none of its tensors has an official SUNet name (e.g. encoder.conv_e.net.0.weight)"
+        )
     target = model.state_dict()
     mapped: dict[str, torch.Tensor] = {}
     seen: set[str] = set()
@@ -133,7 +154,12 @@ def _read_pth(path: Path) -> Mapping[str, torch.Tensor]:
     except (zipfile.BadZipFile, EOFError, RuntimeError) as e:
         raise CheckpointError(f"{path}: truncated or corrupt PyTorch file ({str(e).splitlines()[0][:120]})") from None
     except Exception as e:  # noqa: BLE001 - weights_only refusals and pickle errors have many types
-        raise CheckpointError(f"{path}: not a plain tensor checkpoint ({type(e).__name__}: {str(e).splitlines()[0][:120] if str(e) else ''})") from None
+        raise CheckpointError(
+            (
+                f"{path}: not a plain tensor checkpoint ({type(e).__name__}: "
+                f"{str(e).splitlines()[0][:120] if str(e) else ''})"
+            )
+        ) from None
     # Common wrappers around a state_dict: {'state_dict': ...} / {'model': ...}; 'module.' prefixes.
     if isinstance(obj, Mapping) and len(obj) == 1:
         (only,) = obj.values()
@@ -152,11 +178,17 @@ def _read_safetensors(path: Path) -> tuple[dict[str, torch.Tensor], dict[str, st
             meta = dict(f.metadata() or {})
             tensors = {k: f.get_tensor(k) for k in f.keys()}
     except (SafetensorError, OSError, ValueError) as e:
-        raise CheckpointError(f"{path}: truncated or corrupt safetensors file ({str(e).splitlines()[0][:120]})") from None
+        raise CheckpointError(
+            f"{path}: truncated or corrupt safetensors file ({str(e).splitlines()[0][:120]})"
+        ) from None
     if meta.get("format") != FORMAT_NAME:
-        raise CheckpointError(f"{path}: not an rsfix SUNet file (metadata format={meta.get('format')!r}, expected {FORMAT_NAME!r})")
+        raise CheckpointError(
+            f"{path}: not an rsfix SUNet file (metadata format={meta.get('format')!r}, expected {FORMAT_NAME!r})"
+        )
     if meta.get("arch_version") != ARCH_VERSION:
-        raise CheckpointError(f"{path}: architecture {meta.get('arch_version')!r} is not supported by this rsfix (needs {ARCH_VERSION!r})")
+        raise CheckpointError(
+            f"{path}: architecture {meta.get('arch_version')!r} is not supported by this rsfix (needs {ARCH_VERSION!r})"
+        )
     return tensors, meta
 
 
@@ -193,16 +225,26 @@ def read_weights(path: str | Path) -> tuple[dict[str, torch.Tensor], WeightsInfo
         sd, meta = _read_safetensors(path)
         dropped = []
         target = model.state_dict()
-        bad = [f"{k} {tuple(v.shape)} (expected {tuple(target[k].shape)})" for k, v in sd.items() if k in target and v.shape != target[k].shape]
+        bad = [
+            f"{k} {tuple(v.shape)} (expected {tuple(target[k].shape)})"
+            for k, v in sd.items()
+            if k in target and v.shape != target[k].shape
+        ]
         _raise_on_problems(sorted(set(sd) - set(target)), sorted(set(target) - set(sd)), bad, official=False)
     info = WeightsInfo(
-        path=str(path), kind=kind, tensors=len(sd), parameters=sum(t.numel() for t in sd.values()),
-        metadata=meta, dropped=dropped,
+        path=str(path),
+        kind=kind,
+        tensors=len(sd),
+        parameters=sum(t.numel() for t in sd.values()),
+        metadata=meta,
+        dropped=dropped,
     )
     return sd, info
 
 
-def save_safetensors(state_dict: Mapping[str, torch.Tensor], path: str | Path, *, dtype: torch.dtype | None = None, **metadata: str) -> None:
+def save_safetensors(
+    state_dict: Mapping[str, torch.Tensor], path: str | Path, *, dtype: torch.dtype | None = None, **metadata: str
+) -> None:
     """Write an rsfix weights file: tensors (optionally cast, e.g. to fp16) plus string metadata.
 
     Metadata always records format, architecture version and rsfix version; pass e.g.

@@ -1,4 +1,5 @@
 """Time-centred global-shutter image decoder: two stream branches and a fused branch."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -61,7 +62,11 @@ class GSDecoder(nn.Module):
         b = f1.shape[0]
         # The stream branches share their weights: run them as one batch (half the calls,
         # larger convolutions). Batch slices are contiguous in NCHW and channels_last alike.
-        both = torch.cat([f1, f2], 0) if prev is None else torch.cat([torch.cat([f1, prev[0]], 1), torch.cat([f2, prev[1]], 1)], 0)
+        both = (
+            torch.cat([f1, f2], 0)
+            if prev is None
+            else torch.cat([torch.cat([f1, prev[0]], 1), torch.cat([f2, prev[1]], 1)], 0)
+        )
         x12 = self.stream_res(both)
         im12 = self.stream_head(x12)
         (x1, x2), (im1, im2) = x12.split(b), im12.split(b)

@@ -1,4 +1,5 @@
 """The feature pyramid that both frames share."""
+
 from __future__ import annotations
 
 import torch

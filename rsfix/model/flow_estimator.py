@@ -1,4 +1,5 @@
 """Per-stream undistortion flow estimator (a PWC-Net style DenseNet decoder)."""
+
 from __future__ import annotations
 
 import torch

@@ -11,6 +11,7 @@ The fused classes only override ``forward``: parameters, module names and state_
 are those of :mod:`rsfix.model.blocks`, :mod:`rsfix.model.encoder` and
 :mod:`rsfix.model.flow_estimator`.
 """
+
 from __future__ import annotations
 
 import torch

@@ -13,6 +13,7 @@ Exact except at the outermost output ring, where the original convolution sees i
 padding but the composite kernel sees the (replicate) interpolation continued outside:
 that ring is recomputed from two-pixel strips of x the original way.
 """
+
 from __future__ import annotations
 
 import torch

@@ -9,6 +9,7 @@ Data flow for two RS frames (stream 1 = earlier frame, stream 2 = later frame)::
     decoders at 1/8, 1/4, 1/2 fuse the splatted features of both streams into GS images
     final: bilinear x2 of the fused 1/2 image + conv3x3
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable
@@ -98,24 +99,24 @@ class SUNet(nn.Module):
         feat = dict(zip((2, 4, 8, 16), PYRAMID_CHANNELS[1:]))
         # flow[level][stream]: each stream has its own estimator at each level.
         self.flow = nn.ModuleList(
-            nn.ModuleList(
-                FlowEstimator(n_cost + feat[s] + (0 if s == 16 else 2), DENSE_FILTERS[s]) for _ in range(2)
-            )
+            nn.ModuleList(FlowEstimator(n_cost + feat[s] + (0 if s == 16 else 2), DENSE_FILTERS[s]) for _ in range(2))
             for s in FLOW_SCALES
         )
-        self.decoders = nn.ModuleList(
-            GSDecoder(feat[s], first=(s == 8), last=(s == 2)) for s in (8, 4, 2)
-        )
+        self.decoders = nn.ModuleList(GSDecoder(feat[s], first=(s == 8), last=(s == 2)) for s in (8, 4, 2))
         self.refine = conv(3, 3)
         init_weights(self)
 
     def forward(self, rs1: torch.Tensor, rs2: torch.Tensor, ops: SUNetOps = REFERENCE_OPS) -> SUNetOutput:
         """rs1, rs2: [B, 3, H, W] RGB in [0, 1]; ``ops`` swaps in faster cost volume / splat code."""
         if rs1.shape != rs2.shape or rs1.dim() != 4 or rs1.shape[1] != 3:
-            raise ValueError(f"SUNet needs two RGB batches [B, 3, H, W] of one shape, got {tuple(rs1.shape)} and {tuple(rs2.shape)}")
+            raise ValueError(
+                f"SUNet needs two RGB batches [B, 3, H, W] of one shape, got {tuple(rs1.shape)} and {tuple(rs2.shape)}"
+            )
         h, w = rs1.shape[-2:]
         if h % MULTIPLE or w % MULTIPLE:
-            raise ValueError(f"SUNet needs H and W to be multiples of {MULTIPLE}, got {w}x{h}; pad with rsfix.ops.InputPadder")
+            raise ValueError(
+                f"SUNet needs H and W to be multiples of {MULTIPLE}, got {w}x{h}; pad with rsfix.ops.InputPadder"
+            )
 
         b = rs1.shape[0]
         # Both frames go through the shared encoder as one batch.

@@ -1,4 +1,5 @@
 """FlowNet-style correlation (cost volume) in pure PyTorch."""
+
 from __future__ import annotations
 
 import torch
@@ -21,7 +22,9 @@ def cost_volume(f1: torch.Tensor, f2: torch.Tensor, max_displacement: int = 4) -
         [B, (2d+1)^2, H, W], same dtype and device as ``f1``.
     """
     if f1.shape != f2.shape or f1.dim() != 4:
-        raise ValueError(f"cost_volume needs two [B, C, H, W] tensors of one shape, got {tuple(f1.shape)} and {tuple(f2.shape)}")
+        raise ValueError(
+            f"cost_volume needs two [B, C, H, W] tensors of one shape, got {tuple(f1.shape)} and {tuple(f2.shape)}"
+        )
     if max_displacement < 0:
         raise ValueError(f"max_displacement must be >= 0, got {max_displacement}")
     d = max_displacement
@@ -29,9 +32,5 @@ def cost_volume(f1: torch.Tensor, f2: torch.Tensor, max_displacement: int = 4) -
     f2p = F.pad(f2, (d, d, d, d))
     # One product per displacement, reduced over channels right away, so memory stays at
     # one [B, C, H, W] temporary instead of (2d+1)^2 of them.
-    out = [
-        (f1 * f2p[:, :, dy : dy + h, dx : dx + w]).mean(dim=1)
-        for dy in range(2 * d + 1)
-        for dx in range(2 * d + 1)
-    ]
+    out = [(f1 * f2p[:, :, dy : dy + h, dx : dx + w]).mean(dim=1) for dy in range(2 * d + 1) for dx in range(2 * d + 1)]
     return torch.stack(out, dim=1)

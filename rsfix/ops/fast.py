@@ -5,6 +5,7 @@ than element-wise loops: the 81 shifted products of the reference become 9 batch
 products (one per vertical displacement), and the reverse-direction cost volume is read off
 the forward one instead of being computed again.
 """
+
 from __future__ import annotations
 
 import torch
@@ -30,7 +31,9 @@ def cost_volume_banded(f1: torch.Tensor, f2: torch.Tensor, max_displacement: int
         [B, (2d+1)^2, H, W] in ``f1.dtype``, channels_last memory format.
     """
     if f1.shape != f2.shape or f1.dim() != 4:
-        raise ValueError(f"cost_volume needs two [B, C, H, W] tensors of one shape, got {tuple(f1.shape)} and {tuple(f2.shape)}")
+        raise ValueError(
+            f"cost_volume needs two [B, C, H, W] tensors of one shape, got {tuple(f1.shape)} and {tuple(f2.shape)}"
+        )
     d = max_displacement
     k = 2 * d + 1
     b, c, h, w = f1.shape
@@ -72,8 +75,9 @@ def reverse_cost_volume(cost: torch.Tensor, max_displacement: int = 4) -> torch.
     return rev.permute(0, 3, 1, 2)
 
 
-def cost_pair_fast(a: torch.Tensor, c: torch.Tensor, max_displacement: int,
-                   negative_slope: float) -> tuple[torch.Tensor, torch.Tensor]:
+def cost_pair_fast(
+    a: torch.Tensor, c: torch.Tensor, max_displacement: int, negative_slope: float
+) -> tuple[torch.Tensor, torch.Tensor]:
     """(LeakyReLU(cost_volume(a, c)), LeakyReLU(cost_volume(c, a))) with one banded product.
 
     Same contract as :func:`rsfix.model.sunet.cost_pair_reference` (SUNet's slope is 0.1; the
@@ -163,8 +167,19 @@ def forward_splat_tiled(
     Returns:
         warped [B, C, H, W] in ``values.dtype`` (channels_last) and mask [B, 1, H, W].
     """
-    if values.dim() != 4 or flow.dim() != 4 or flow.shape[1] != 2 or flow.shape[0] != values.shape[0] or flow.shape[2:] != values.shape[2:]:
-        raise ValueError(f"forward_splat needs values [B, C, H, W] and flow [B, 2, H, W] of one size, got {tuple(values.shape)} and {tuple(flow.shape)}")
+    if (
+        values.dim() != 4
+        or flow.dim() != 4
+        or flow.shape[1] != 2
+        or flow.shape[0] != values.shape[0]
+        or flow.shape[2:] != values.shape[2:]
+    ):
+        raise ValueError(
+            (
+                "forward_splat needs values [B, C, H, W] and flow [B, 2, H, W] of one size, got "
+                f"{tuple(values.shape)} and {tuple(flow.shape)}"
+            )
+        )
     mm = matmul_dtype or torch.float32
     b, c, h, w = values.shape
     dev = values.device
@@ -172,7 +187,11 @@ def forward_splat_tiled(
     o, e = t + k - 1, k - 1
     n = b * h * w
     flow = flow.float()
-    ys, xs = torch.meshgrid(torch.arange(h, device=dev, dtype=torch.float32), torch.arange(w, device=dev, dtype=torch.float32), indexing="ij")
+    ys, xs = torch.meshgrid(
+        torch.arange(h, device=dev, dtype=torch.float32),
+        torch.arange(w, device=dev, dtype=torch.float32),
+        indexing="ij",
+    )
     qx = (xs.unsqueeze(0) + flow[:, 0]).reshape(-1)
     qy = (ys.unsqueeze(0) + flow[:, 1]).reshape(-1)
     wx, ox = _axis_weights(qx, w)  # [5, N], [N]

@@ -1,4 +1,5 @@
 """Pad images to the multiple of 16 that SUNet's four stride-2 stages need, and crop back."""
+
 from __future__ import annotations
 
 import torch

@@ -1,4 +1,5 @@
 """Gaussian forward splatting (the forward warp of DSUN and SUNet) in pure PyTorch."""
+
 from __future__ import annotations
 
 import torch
@@ -66,7 +67,12 @@ def forward_splat(values: torch.Tensor, flow: torch.Tensor) -> tuple[torch.Tenso
         (1.0 where any window touched the pixel, else 0.0; no gradient).
     """
     if values.dim() != 4 or flow.dim() != 4 or flow.shape[1] != 2:
-        raise ValueError(f"forward_splat needs values [B, C, H, W] and flow [B, 2, H, W], got {tuple(values.shape)} and {tuple(flow.shape)}")
+        raise ValueError(
+            (
+                f"forward_splat needs values [B, C, H, W] and flow [B, 2, H, W], got {tuple(values.shape)} and "
+                f"{tuple(flow.shape)}"
+            )
+        )
     b, c, h, w = values.shape
     if flow.shape[0] != b or flow.shape[2:] != values.shape[2:]:
         raise ValueError(f"flow {tuple(flow.shape)} does not match values {tuple(values.shape)}")

@@ -1,4 +1,5 @@
 """Colour-coded flow pictures (Middlebury colour wheel via ``flow_vis``) at one fixed scale per run."""
+
 from __future__ import annotations
 
 import numpy as np

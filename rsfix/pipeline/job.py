@@ -4,6 +4,7 @@ Decoding runs in a background thread a few frames ahead (``prefetch``) and encod
 (``BackgroundWriter``), so the corrector in the calling thread rarely waits for I/O. Each stage
 measures its own busy time, so the summary can show where the time went.
 """
+
 from __future__ import annotations
 
 import json
@@ -143,7 +144,9 @@ class FlowExporter:
 
     def close(self, method: str) -> None:
         legend = {
-            "colour_wheel": "Middlebury (flow_vis); hue = direction, saturation = magnitude / scale_px, darker = beyond scale",
+            "colour_wheel": (
+                "Middlebury (flow_vis); hue = direction, saturation = magnitude / scale_px, darker = beyond scale"
+            ),
             "scale_px": self.scale,
             "flows": "undistortion flows: RS pixel p of frame prev/cur goes to p + flow(p) in the corrected frame",
             "channels": "x (along width), y (along height), pixels",
@@ -223,8 +226,12 @@ class JobOptions:
     scan: Scan = Scan.top_to_bottom
 
 
-def correct_job(job: Job, corrector: Corrector, options: JobOptions = JobOptions(),
-                progress: Callable[[int | None, str], Any] | None = None) -> JobStats:
+def correct_job(
+    job: Job,
+    corrector: Corrector,
+    options: JobOptions = JobOptions(),
+    progress: Callable[[int | None, str], Any] | None = None,
+) -> JobStats:
     """Correct the input of ``job`` into its output(s), atomically.
 
     ``progress(total_frames, label)`` makes a progress object (``update(n)``, ``close()``).
@@ -239,16 +246,25 @@ def correct_job(job: Job, corrector: Corrector, options: JobOptions = JobOptions
     names = list(getattr(reader, "names", None) or []) or None
     sink = flows = None
     try:
-        sink = open_sink(reader, job.kind, job.dst, pattern=job.pattern, encoding=options.encoding,
-                         overwrite=options.overwrite)
+        sink = open_sink(
+            reader, job.kind, job.dst, pattern=job.pattern, encoding=options.encoding, overwrite=options.overwrite
+        )
         if job.flow_dir is not None:
             flows = FlowExporter(job.flow_dir, raw=options.raw_flow, overwrite=options.overwrite)
         bar = progress(reader.info.frames, Path(job.src).name if job.src != STDIO else "stdin") if progress else None
         stem = (lambda i: Path(names[i]).stem) if names else (lambda i: f"{i:06d}")
         frames = TruncationGuard(reader, options.allow_truncated)
         try:
-            stats = run_job(frames, sink, corrector, names=stem, batch_size=options.batch_size, scan=options.scan,
-                            flows=flows, progress=bar)
+            stats = run_job(
+                frames,
+                sink,
+                corrector,
+                names=stem,
+                batch_size=options.batch_size,
+                scan=options.scan,
+                flows=flows,
+                progress=bar,
+            )
         finally:
             if bar is not None:
                 bar.close()

@@ -4,6 +4,7 @@ Frames are HxWxC arrays or [..., H, W] tensors; ``to_top_to_bottom`` and
 ``from_top_to_bottom`` are exact inverses. Flows change meaning under these transforms, so
 flow fields produced in the transformed frame are mapped back by ``flow_from_top_to_bottom``.
 """
+
 from __future__ import annotations
 
 from enum import Enum

@@ -1,5 +1,6 @@
 """Where corrected frames go (a video writer or an image folder), and the guard that turns a
 truncated input into a note instead of a failure when asked to."""
+
 from __future__ import annotations
 
 import re
@@ -65,8 +66,15 @@ class FolderSink:
         self.writer.abort()
 
 
-def open_sink(reader: Any, kind: str, dst: str, *, pattern: str | None = None, encoding: Encoding = Encoding(),
-              overwrite: bool = False) -> VideoWriter | FolderSink:
+def open_sink(
+    reader: Any,
+    kind: str,
+    dst: str,
+    *,
+    pattern: str | None = None,
+    encoding: Encoding = Encoding(),
+    overwrite: bool = False,
+) -> VideoWriter | FolderSink:
     """The sink of one output: ``kind`` ``images`` (folder ``dst``, frames named by ``pattern`` or
     the reader's own names), ``video`` (file ``dst``) or ``stdout`` (Matroska). Video outputs keep
     a video reader's frame times, tags and other tracks. Raises :class:`rsfix.video.VideoError`."""
@@ -75,7 +83,12 @@ def open_sink(reader: Any, kind: str, dst: str, *, pattern: str | None = None, e
         return FolderSink(ImageFolderWriter(dst, overwrite=overwrite), names, pattern or DEFAULT_PATTERN)
     target: Any = sys.stdout.buffer if kind == "stdout" or dst == STDIO else dst
     return VideoWriter(
-        target, reader.info, codec=encoding.codec, crf=encoding.crf, preset=encoding.preset, pix_fmt=encoding.pix_fmt,
+        target,
+        reader.info,
+        codec=encoding.codec,
+        crf=encoding.crf,
+        preset=encoding.preset,
+        pix_fmt=encoding.pix_fmt,
         streams_from=reader if isinstance(reader, VideoReader) else None,
         container_format="matroska" if target is sys.stdout.buffer else None,
     )

@@ -7,6 +7,7 @@ at frame 0's own first scanline for the flow methods and the hybrid, and from th
 time-reversed pair for SUNet (:func:`rsfix.methods.base.correct_first_by_time_reversal`:
 up to one readout later than its nominal time).
 """
+
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
@@ -35,7 +36,9 @@ def _jobs(frames: Iterable[np.ndarray], scan: Scan) -> Iterator[_Job]:
     first = next(it, None)
     second = next(it, None)
     if first is None or second is None:
-        raise SequenceTooShortError("need at least two frames to correct rolling shutter (got %d)" % (0 if first is None else 1))
+        raise SequenceTooShortError(
+            "need at least two frames to correct rolling shutter (got %d)" % (0 if first is None else 1)
+        )
     f0, f1 = to_top_to_bottom(first, scan), to_top_to_bottom(second, scan)
     yield _Job(0, f0, f1, first=True)
     yield _Job(1, f0, f1)
@@ -72,7 +75,9 @@ def correct_frames(
         raise ValueError(f"batch size must be >= 1, got {batch_size}")
     batch: list[_Job] = []
     if getattr(corrector, "lookahead", 0):
-        raise ValueError(f"{corrector.name} declares a look-ahead of {corrector.lookahead} frame(s); this pipeline has none yet")
+        raise ValueError(
+            f"{corrector.name} declares a look-ahead of {corrector.lookahead} frame(s); this pipeline has none yet"
+        )
     for job in _jobs(frames, Scan(scan)):
         batch.append(job)
         if len(batch) == batch_size:
@@ -84,7 +89,9 @@ def correct_frames(
 
 def _run(batch: list[_Job], corrector: Corrector, scan: Scan, want_flow: bool) -> Iterator[Correction]:
     pairs = [j for j in batch if not j.first]
-    out = iter(corrector.correct_batch([j.prev for j in pairs], [j.cur for j in pairs], want_flow=want_flow) if pairs else [])
+    out = iter(
+        corrector.correct_batch([j.prev for j in pairs], [j.cur for j in pairs], want_flow=want_flow) if pairs else []
+    )
     for job in batch:
         c = corrector.correct_first(job.prev, job.cur, want_flow=want_flow) if job.first else next(out)
         yield _undo(c, scan)

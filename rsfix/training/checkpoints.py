@@ -1,5 +1,6 @@
 """Resumable training state: fp32 weights (``last.safetensors``), optimizer/scaler/RNG state
 (``state.pt``), each written atomically, and the fp16 export that ships."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -53,30 +54,52 @@ def set_rng_state(state: dict[str, Any]) -> None:
 
 def weights_metadata(cfg: TrainConfig, step: int, samples: int) -> dict[str, str]:
     """Metadata stored with every weights file written by the trainer."""
-    return {"training_data": cfg.data_description(), "readout": str(cfg.gamma), "target": "first",
-            "steps": str(step), "samples": str(samples)}
+    return {
+        "training_data": cfg.data_description(),
+        "readout": str(cfg.gamma),
+        "target": "first",
+        "steps": str(step),
+        "samples": str(samples),
+    }
 
 
-def save_checkpoint(out: Path, model: nn.Module, optimizer: torch.optim.Optimizer, scaler: Any,
-                    cfg: TrainConfig, step: int, samples: int, seconds: float = 0.0) -> None:
+def save_checkpoint(
+    out: Path,
+    model: nn.Module,
+    optimizer: torch.optim.Optimizer,
+    scaler: Any,
+    cfg: TrainConfig,
+    step: int,
+    samples: int,
+    seconds: float = 0.0,
+) -> None:
     """Write ``last.safetensors`` (fp32 weights) then ``state.pt``, each atomically."""
     out.mkdir(parents=True, exist_ok=True)
     save_safetensors(model.state_dict(), out / WEIGHTS_NAME, **weights_metadata(cfg, step, samples))
     state = {
-        "step": step, "samples": samples, "optimizer": optimizer.state_dict(),
-        "scaler": scaler.state_dict() if scaler is not None else {}, "rng": rng_state(),
-        "config": dataclasses.asdict(cfg), "data_position": step * cfg.batch_size, "seconds": seconds,
+        "step": step,
+        "samples": samples,
+        "optimizer": optimizer.state_dict(),
+        "scaler": scaler.state_dict() if scaler is not None else {},
+        "rng": rng_state(),
+        "config": dataclasses.asdict(cfg),
+        "data_position": step * cfg.batch_size,
+        "seconds": seconds,
     }
     _atomic_torch_save(state, out / STATE_NAME)
 
 
-def load_checkpoint(out: Path, model: nn.Module, optimizer: torch.optim.Optimizer, scaler: Any) -> tuple[int, int, float]:
+def load_checkpoint(
+    out: Path, model: nn.Module, optimizer: torch.optim.Optimizer, scaler: Any
+) -> tuple[int, int, float]:
     """Restore weights, optimizer, scaler and RNG states from ``out``; returns (step, samples, seconds)."""
     sd, info = read_weights(out / WEIGHTS_NAME)
     state = torch.load(out / STATE_NAME, map_location="cpu", weights_only=True)
     if info.metadata.get("steps") != str(state["step"]):
-        raise ValueError(f"{out}: {WEIGHTS_NAME} (step {info.metadata.get('steps')}) and {STATE_NAME} "
-                         f"(step {state['step']}) do not match; the run was cut while saving")
+        raise ValueError(
+            f"{out}: {WEIGHTS_NAME} (step {info.metadata.get('steps')}) and {STATE_NAME} "
+            f"(step {state['step']}) do not match; the run was cut while saving"
+        )
     model.load_state_dict(sd, strict=True)
     optimizer.load_state_dict(state["optimizer"])
     if scaler is not None and state.get("scaler"):

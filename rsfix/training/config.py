@@ -1,5 +1,6 @@
 """What a SUNet training run depends on (:class:`TrainConfig`) and its schedules: learning rate,
 flow-supervision weight, loss weights and curriculum progress, each a pure function of the step."""
+
 from __future__ import annotations
 
 import math
@@ -9,6 +10,8 @@ from pathlib import Path
 from rsfix.training.losses import LossWeights
 
 MULTIPLE = 16
+
+
 @dataclass
 class TrainConfig:
     """Everything a training run depends on (stored in state.pt to check a resume)."""
@@ -55,7 +58,8 @@ class TrainConfig:
     def data_description(self) -> str:
         """Human-readable training data, stored in the weights' metadata."""
         if self.synth:
-            return f"rsfix synth {self.synth_width}x{self.synth_height} motion={self.motion} gamma={self.gamma} textures=train"
+            size = f"{self.synth_width}x{self.synth_height}"
+            return f"rsfix synth {size} motion={self.motion} gamma={self.gamma} textures=train"
         return ", ".join(Path(d).name for d in self.data)
 
     def check(self) -> None:

@@ -3,6 +3,7 @@
 ``torchrun`` (``python -m torch.distributed.run``) sets RANK, WORLD_SIZE, LOCAL_RANK and the
 rendezvous variables; a plain ``rsfix train`` has none of them and runs as a single process.
 """
+
 from __future__ import annotations
 
 import os

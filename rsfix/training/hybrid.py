@@ -7,6 +7,7 @@ Adam and an L1 loss against the GS target. Checkpoints (``last.pt``: model, opti
 elapsed time) make a run resumable. ``scripts/train_hybrid.py`` is the command line (its
 ``--help`` lists the knobs); it also holds the release rule that decides what ships.
 """
+
 from __future__ import annotations
 
 import json
@@ -51,8 +52,9 @@ def _u8(x: np.ndarray) -> np.ndarray:
     return (np.clip(x, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
 
 
-def build_cache(n: int, width: int, height: int, motion: str, seed: int, textures: str = "train",
-                seed_base: int | None = None) -> dict[str, torch.Tensor]:
+def build_cache(
+    n: int, width: int, height: int, motion: str, seed: int, textures: str = "train", seed_base: int | None = None
+) -> dict[str, torch.Tensor]:
     """Render ``n`` pairs and run the flow method on each.
 
     Returns stacked tensors (N first): ``frames`` [N, 2, 3, H, W] fp16 RGB of the uint8 RS
@@ -89,17 +91,24 @@ def build_cache(n: int, width: int, height: int, motion: str, seed: int, texture
     return {k: torch.stack(v) for k, v in out.items()}
 
 
-def crop_batch(cache: dict[str, torch.Tensor], idx: torch.Tensor, ys: torch.Tensor, xs: torch.Tensor,
-               ch: int, cw: int) -> tuple[HybridInputs, torch.Tensor]:
-    """HybridInputs of crops (ch x cw at rows ys, columns xs of the target) of cached pairs ``idx``, and their [B, 3, ch, cw] targets.
+def crop_batch(
+    cache: dict[str, torch.Tensor], idx: torch.Tensor, ys: torch.Tensor, xs: torch.Tensor, ch: int, cw: int
+) -> tuple[HybridInputs, torch.Tensor]:
+    """HybridInputs of crops (ch x cw at rows ys, columns xs of the target) of cached pairs ``idx``,
+    and their [B, 3, ch, cw] targets.
 
     The RS frames stay whole: the backward coordinates of a crop point anywhere in them.
     """
+
     def cut(t: torch.Tensor) -> torch.Tensor:
-        return torch.stack([t[i, ..., y:y + ch, x:x + cw] for i, y, x in zip(idx.tolist(), ys.tolist(), xs.tolist())])
+        return torch.stack(
+            [t[i, ..., y : y + ch, x : x + cw] for i, y, x in zip(idx.tolist(), ys.tolist(), xs.tolist())]
+        )
 
     h = cache["fused"].shape[-2]
-    rows = torch.stack([torch.arange(y, y + ch, dtype=torch.float32).div(h).view(1, ch, 1).expand(1, ch, cw) for y in ys.tolist()])
+    rows = torch.stack(
+        [torch.arange(y, y + ch, dtype=torch.float32).div(h).view(1, ch, 1).expand(1, ch, cw) for y in ys.tolist()]
+    )
     inp = HybridInputs(
         frames=cache["frames"][idx].float(),
         coords=cut(cache["coords"]),
@@ -181,8 +190,16 @@ def train(cfg: HybridTrainConfig) -> dict[str, Any]:
 
     def save() -> None:
         tmp = run / "last.pt.part"
-        torch.save({"model": net.state_dict(), "opt": opt.state_dict(), "step": step, "elapsed": time.time() - t_start,
-                    "config": asdict(cfg)}, tmp)
+        torch.save(
+            {
+                "model": net.state_dict(),
+                "opt": opt.state_dict(),
+                "step": step,
+                "elapsed": time.time() - t_start,
+                "config": asdict(cfg),
+            },
+            tmp,
+        )
         tmp.replace(ckpt)
 
     net.train()
@@ -204,13 +221,20 @@ def train(cfg: HybridTrainConfig) -> dict[str, Any]:
         bases.append(float(loss_fn(inp.fused, gt, cfg.loss)))
         if step % cfg.log_every == 0:
             k = cfg.log_every
-            log(f"step {step} {cfg.loss} {np.mean(losses[-k:]):.6f} (flow method on the same crops {np.mean(bases[-k:]):.6f}) "
-                f"{(time.time() - t_start) / 60:.1f} min")
+            log(
+                f"step {step} {cfg.loss} {np.mean(losses[-k:]):.6f} (flow method on the same crops "
+                f"{np.mean(bases[-k:]):.6f}) "
+                f"{(time.time() - t_start) / 60:.1f} min"
+            )
         if step % cfg.ckpt_every == 0:
             save()
     save()
-    summary = {"steps": step, "wall_min": (time.time() - t_start) / 60, "last_loss": float(np.mean(losses[-50:])) if losses else None,
-               "samples": n}
+    summary = {
+        "steps": step,
+        "wall_min": (time.time() - t_start) / 60,
+        "last_loss": float(np.mean(losses[-50:])) if losses else None,
+        "samples": n,
+    }
     log(json.dumps(summary))
     logf.close()
     return summary

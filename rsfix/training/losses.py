@@ -17,6 +17,7 @@ Interpretation of the reference (docs/training.md, "Loss"):
 
 A masked L1 is ``sum(|a - b| * m) / (C * sum(m) + eps)``: the mean over covered pixels.
 """
+
 from __future__ import annotations
 
 import pickle
@@ -89,7 +90,9 @@ def flow_epe(pred: torch.Tensor, gt: torch.Tensor, weight: torch.Tensor) -> torc
     return (err * weight).sum() / (weight.sum() + EPS)
 
 
-def flow_supervision(out: SUNetOutput, flow: torch.Tensor, flow_valid: torch.Tensor, zero: bool = False) -> torch.Tensor:
+def flow_supervision(
+    out: SUNetOutput, flow: torch.Tensor, flow_valid: torch.Tensor, zero: bool = False
+) -> torch.Tensor:
     """Mean EPE of SUNet's six upsampled flows against the GT flows pooled to their scales.
 
     Args:
@@ -165,12 +168,24 @@ def sunet_loss(
             lf_zero = flow_supervision(out, flow, flow_valid, zero=True)
 
     total = (
-        weights.recon * recon_reduced + weights.full_res * recon_full + weights.perceptual * lp
-        + weights.consistency * consistency + weights.smooth * smooth + weights.flow * lf
+        weights.recon * recon_reduced
+        + weights.full_res * recon_full
+        + weights.perceptual * lp
+        + weights.consistency * consistency
+        + weights.smooth * smooth
+        + weights.flow * lf
     )
     recon = recon_reduced + recon_full
-    return {"total": total, "recon": recon, "recon_full": recon_full, "perceptual": lp,
-            "consistency": consistency, "smooth": smooth, "flow": lf, "flow_zero": lf_zero}
+    return {
+        "total": total,
+        "recon": recon,
+        "recon_full": recon_full,
+        "perceptual": lp,
+        "consistency": consistency,
+        "smooth": smooth,
+        "flow": lf,
+        "flow_zero": lf_zero,
+    }
 
 
 # VGG19 ``features`` up to conv3_3 (index 14), with torchvision's layer indices so that a

@@ -1,6 +1,7 @@
 """Where training samples come from: dataset folders or the simulator, each sample a pure
 function of (seed, global sample index), and the endless loader over them (see
 :mod:`rsfix.training.trainer` for the index arithmetic)."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -44,7 +45,7 @@ def training_crop(sample: Sample, width: int, gen: torch.Generator) -> Sample:
     out: Sample = {}
     for k, v in sample.items():
         if isinstance(v, torch.Tensor) and v.dim() >= 3 and tuple(v.shape[-2:]) == (h, w):
-            out[k] = v[..., :ch, x0:x0 + cw].contiguous()
+            out[k] = v[..., :ch, x0 : x0 + cw].contiguous()
         else:
             out[k] = v
     return out
@@ -119,8 +120,12 @@ class SynthSource:
         size = lambda n: max(MULTIPLE * 2, int(round(n * f / MULTIPLE)) * MULTIPLE)  # noqa: E731
         lo, hi = base.jitter_amp_deg
         return dataclasses.replace(
-            base, width=size(c.synth_width), height=size(c.synth_height), max_rotation_deg=base.max_rotation_deg * f,
-            max_translation=base.max_translation * f, jitter_amp_deg=(min(lo, hi * f), hi * f),
+            base,
+            width=size(c.synth_width),
+            height=size(c.synth_height),
+            max_rotation_deg=base.max_rotation_deg * f,
+            max_translation=base.max_translation * f,
+            jitter_amp_deg=(min(lo, hi * f), hi * f),
         )
 
     def pair(self, index: int) -> tuple[int, int]:
@@ -185,7 +190,9 @@ def _open_data(root: str) -> Dataset:
         raise ValueError(str(e)) from None
 
 
-def make_source(cfg: TrainConfig, info: DistInfo, datasets: Sequence[Dataset] | None = None) -> Callable[[int, int], Sample]:
+def make_source(
+    cfg: TrainConfig, info: DistInfo, datasets: Sequence[Dataset] | None = None
+) -> Callable[[int, int], Sample]:
     """The sample function of the configured data (``datasets`` overrides ``cfg.data``)."""
     if datasets is not None:
         return FolderSource(datasets, cfg.crop_width, cfg.seed, cfg.hflip)
@@ -194,12 +201,16 @@ def make_source(cfg: TrainConfig, info: DistInfo, datasets: Sequence[Dataset] | 
     return FolderSource([_open_data(d) for d in cfg.data], cfg.crop_width, cfg.seed, cfg.hflip)
 
 
-def make_loader(cfg: TrainConfig, info: DistInfo, start_step: int,
-                datasets: Sequence[Dataset] | None = None) -> Iterator[Sample]:
+def make_loader(
+    cfg: TrainConfig, info: DistInfo, start_step: int, datasets: Sequence[Dataset] | None = None
+) -> Iterator[Sample]:
     """Endless iterator over this rank's batches, starting at ``start_step``."""
     data = IndexedSamples(make_source(cfg, info, datasets), cfg.batch_size, info)
     loader = DataLoader(
-        data, batch_size=cfg.batch_size, sampler=CountFrom(start_step * cfg.batch_size),
-        num_workers=cfg.workers, persistent_workers=cfg.workers > 0,
+        data,
+        batch_size=cfg.batch_size,
+        sampler=CountFrom(start_step * cfg.batch_size),
+        num_workers=cfg.workers,
+        persistent_workers=cfg.workers > 0,
     )
     return iter(loader)

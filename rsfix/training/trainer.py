@@ -9,6 +9,7 @@ device: the optimizer, RNG states and step are restored from ``state.pt``).
 Global sample index of sample j in the batch of rank r at step s (world size W, batch B):
 ``(s * W + r) * B + j``; ranks never share samples.
 """
+
 from __future__ import annotations
 
 import json
@@ -47,6 +48,7 @@ from rsfix.training.sources import Sample, make_loader
 
 # ----------------------------------------------------------------------------- precision
 
+
 def autocast_dtype(precision: str, device: torch.device) -> torch.dtype | None:
     """Autocast dtype for ``precision`` on ``device`` (None = fp32). 'auto': bf16 on CPU (AMX)
     and on CUDA GPUs that support it, fp32 elsewhere."""
@@ -64,6 +66,7 @@ def autocast_dtype(precision: str, device: torch.device) -> torch.dtype | None:
 
 
 # ----------------------------------------------------------------------------- the loop
+
 
 def _perceptual(cfg: TrainConfig, device: torch.device, info: DistInfo) -> nn.Module | None:
     path = cfg.vgg19 or os.environ.get(VGG19_WEIGHTS_ENV, "")
@@ -97,8 +100,14 @@ def _to(batch: Sample, device: torch.device) -> Sample:
     return {k: v.to(device, non_blocking=True) for k, v in batch.items()}
 
 
-def train_step(model: nn.Module, batch: Sample, weights: LossWeights, perceptual: nn.Module | None,
-               amp: torch.dtype | None, device: torch.device) -> dict[str, torch.Tensor]:
+def train_step(
+    model: nn.Module,
+    batch: Sample,
+    weights: LossWeights,
+    perceptual: nn.Module | None,
+    amp: torch.dtype | None,
+    device: torch.device,
+) -> dict[str, torch.Tensor]:
     """Forward pass and losses of one batch (autocast for the network; losses in fp32)."""
     rs = batch["rs"]
     with torch.autocast(device.type, dtype=amp or torch.float32, enabled=amp is not None):
@@ -172,8 +181,15 @@ def _setup(cfg: TrainConfig, info: DistInfo, device: torch.device, out: Path) ->
     return run
 
 
-def _optimise(run: _Run, ddp: nn.Module, batch: Sample, weights: LossWeights, perceptual: nn.Module | None,
-              cfg: TrainConfig, device: torch.device) -> dict[str, torch.Tensor]:
+def _optimise(
+    run: _Run,
+    ddp: nn.Module,
+    batch: Sample,
+    weights: LossWeights,
+    perceptual: nn.Module | None,
+    cfg: TrainConfig,
+    device: torch.device,
+) -> dict[str, torch.Tensor]:
     """One optimisation step at ``run.step``'s learning rate; returns its losses."""
     lr = lr_at(run.step, cfg)
     for g in run.optimizer.param_groups:
@@ -198,15 +214,32 @@ def _optimise(run: _Run, ddp: nn.Module, batch: Sample, weights: LossWeights, pe
     return losses
 
 
-def _log_record(run: _Run, vals: dict[str, float], weights: LossWeights, cfg: TrainConfig, batch: Sample,
-                seconds: float, rate: float) -> dict[str, Any]:
+def _log_record(
+    run: _Run,
+    vals: dict[str, float],
+    weights: LossWeights,
+    cfg: TrainConfig,
+    batch: Sample,
+    seconds: float,
+    rate: float,
+) -> dict[str, Any]:
     """One line of ``log.jsonl``."""
-    return {"step": run.step, "samples": run.samples, **{k: round(v, 6) for k, v in vals.items()},
-            "flow_weight": weights.flow, "lr": lr_at(run.step - 1, cfg), "seconds": round(seconds, 2),
-            "samples_per_s": round(rate, 3), "height": int(batch["gs"].shape[-2]), "width": int(batch["gs"].shape[-1])}
+    return {
+        "step": run.step,
+        "samples": run.samples,
+        **{k: round(v, 6) for k, v in vals.items()},
+        "flow_weight": weights.flow,
+        "lr": lr_at(run.step - 1, cfg),
+        "seconds": round(seconds, 2),
+        "samples_per_s": round(rate, 3),
+        "height": int(batch["gs"].shape[-2]),
+        "width": int(batch["gs"].shape[-1]),
+    }
 
 
-def _train(cfg: TrainConfig, info: DistInfo, device: torch.device, datasets: Sequence[Dataset] | None) -> dict[str, Any]:
+def _train(
+    cfg: TrainConfig, info: DistInfo, device: torch.device, datasets: Sequence[Dataset] | None
+) -> dict[str, Any]:
     out = Path(cfg.out)
     run = _setup(cfg, info, device, out)
     model = run.model
@@ -252,9 +285,13 @@ def _train(cfg: TrainConfig, info: DistInfo, device: torch.device, datasets: Seq
             if bar is not None:
                 bar.update(1)
             if run.step % cfg.save_every == 0 and info.is_main:
-                save_checkpoint(out, model, run.optimizer, run.scaler, cfg, run.step, run.samples, time.perf_counter() - t_start)
+                save_checkpoint(
+                    out, model, run.optimizer, run.scaler, cfg, run.step, run.samples, time.perf_counter() - t_start
+                )
         if info.is_main:
-            save_checkpoint(out, model, run.optimizer, run.scaler, cfg, run.step, run.samples, time.perf_counter() - t_start)
+            save_checkpoint(
+                out, model, run.optimizer, run.scaler, cfg, run.step, run.samples, time.perf_counter() - t_start
+            )
             if cfg.export:
                 export_fp16(model, cfg.export, cfg, run.step, run.samples)
         barrier(info)

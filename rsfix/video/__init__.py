@@ -12,6 +12,7 @@
 
 Every user-caused problem raises :class:`VideoError` with a one-line message.
 """
+
 from __future__ import annotations
 
 from fractions import Fraction

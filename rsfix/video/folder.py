@@ -13,6 +13,7 @@ when the run succeeds (:meth:`StagedFolder.commit`), each with one atomic ``os.r
 - :meth:`StagedFolder.abort` (a failed or interrupted run) deletes the staging folder and
   leaves the target exactly as it was.
 """
+
 from __future__ import annotations
 
 import json

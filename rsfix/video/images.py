@@ -6,6 +6,7 @@ orientation, like :class:`rsfix.video.reader.VideoReader`), converted to 8-bit R
 Image sizes are checked up front from the file headers (Pillow reads them without
 decoding), so a mixed folder fails before any work.
 """
+
 from __future__ import annotations
 
 import re
@@ -33,7 +34,8 @@ def natural_key(name: str) -> list[int | str]:
 def list_images(folder: Path) -> list[Path]:
     """Image files (by extension, hidden files skipped) directly in ``folder``, natural order."""
     files = [
-        p for p in folder.iterdir()
+        p
+        for p in folder.iterdir()
         if p.is_file() and not p.name.startswith(".") and p.suffix.lower() in IMAGE_EXTENSIONS
     ]
     return sorted(files, key=lambda p: natural_key(p.name))
@@ -119,8 +121,14 @@ class ImageFolderReader:
         if rate <= 0:
             raise VideoError(f"{self.folder}: invalid frame rate {fps}")
         self.info = VideoInfo(
-            width=width, height=height, fps=rate, frames=len(self.paths), rotation=0,
-            has_audio=False, codec="images", duration=float(len(self.paths) / rate),
+            width=width,
+            height=height,
+            fps=rate,
+            frames=len(self.paths),
+            rotation=0,
+            has_audio=False,
+            codec="images",
+            duration=float(len(self.paths) / rate),
         )
         self.threads = threads
         self.frames_read = 0
@@ -130,8 +138,9 @@ class ImageFolderReader:
         for path in self.paths:
             frame = read_image(path)
             if frame.shape[:2] != (self.info.height, self.info.width):
-                raise VideoError(f"{path}: decodes to {frame.shape[1]}x{frame.shape[0]}, not "
-                                 f"{self.info.width}x{self.info.height}")
+                raise VideoError(
+                    f"{path}: decodes to {frame.shape[1]}x{frame.shape[0]}, not {self.info.width}x{self.info.height}"
+                )
             yield frame
 
     def __iter__(self) -> Iterator[np.ndarray]:

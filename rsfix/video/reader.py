@@ -15,6 +15,7 @@ Timing: every decoded frame's presentation timestamp is queued in a :class:`Fram
 the writer gives output frame i exactly input frame i's time: a variable-frame-rate phone clip
 keeps its timing, and its audio stays in sync.
 """
+
 from __future__ import annotations
 
 import collections
@@ -163,9 +164,7 @@ def _open_input(source: Source) -> "av.container.InputContainer":
     except av.FFmpegError as exc:
         # A text file, an image of unknown type and an MP4 cut before its index all end
         # here; ffmpeg cannot tell them apart, so the message names both causes.
-        raise VideoError(
-            f"{name}: not a video file, or truncated/corrupt beyond reading ({_why(exc)})"
-        ) from exc
+        raise VideoError(f"{name}: not a video file, or truncated/corrupt beyond reading ({_why(exc)})") from exc
     if not container.streams.video:
         kinds = sorted({s.type for s in container.streams}) or ["nothing"]
         container.close()
@@ -227,8 +226,9 @@ def _info_from(container: "av.container.InputContainer", rotation: int) -> Video
         sample_aspect_ratio=sar,
         pix_fmt=cc.pix_fmt,
         bit_depth=_bit_depth(cc.pix_fmt),
-        color=ColorTags(int(cc.color_primaries or 2), int(cc.color_trc or 2), int(cc.colorspace or 2),
-                        int(cc.color_range or 0) == 2),
+        color=ColorTags(
+            int(cc.color_primaries or 2), int(cc.color_trc or 2), int(cc.colorspace or 2), int(cc.color_range or 0) == 2
+        ),
     )
 
 
@@ -411,10 +411,11 @@ class VideoReader:
     skipped, as the ffmpeg CLI does; if reading the container fails, or the stream ends
     clearly before its declared end (more than max(2, 1%) frames short of a declared frame
     count, or, in containers that declare only a duration, more than max(2 frames, 1%) short
-    of it in time, so a variable frame rate is no error), iteration raises :class:`TruncatedVideoError` (with ``frames_read``) after yielding
-    every good frame. Only one iteration per reader. Opening raises :class:`VideoError`
-    for a missing path, a non-video file, an MP4 piped with its index at the end, or a
-    stream whose first frame does not decode.
+    of it in time, so a variable frame rate is no error), iteration raises
+    :class:`TruncatedVideoError` (with ``frames_read``) after yielding every good frame. Only
+    one iteration per reader. Opening raises :class:`VideoError` for a missing path, a
+    non-video file, an MP4 piped with its index at the end, or a stream whose first frame
+    does not decode.
     """
 
     def __init__(self, source: Source, *, threads: bool = True, audio: bool = True) -> None:
@@ -524,10 +525,7 @@ class VideoReader:
     def _truncated_message(self, decoded: int, why: str) -> str:
         declared = _declared_frames(self._stream, _stream_fps(self._stream)) or 0
         of = f" of about {declared}" if declared else ""
-        return (
-            f"{self.name}: readable up to frame {decoded}{of}; "
-            f"the file is truncated or corrupt after it ({why})"
-        )
+        return f"{self.name}: readable up to frame {decoded}{of}; the file is truncated or corrupt after it ({why})"
 
     def _frames_with_first(self) -> Generator[np.ndarray, None, None]:
         first, self._first = self._first, None

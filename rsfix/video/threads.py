@@ -7,6 +7,7 @@ the caller's thread: by the next ``next()`` for :func:`prefetch`, by the next
 including ``KeyboardInterrupt``, closing the generator / aborting the writer stops the
 thread and joins it. Decoders and encoders release the GIL, so the overlap is real.
 """
+
 from __future__ import annotations
 
 import queue

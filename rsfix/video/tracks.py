@@ -16,6 +16,7 @@ Each input track gets one plan, chosen when the writer opens:
 Timing: packet times are shifted by the input video's start time, so every track stays in sync
 with video written from t = 0.
 """
+
 from __future__ import annotations
 
 from fractions import Fraction
@@ -117,7 +118,11 @@ class TrackCopier:
 
     def _describe(self, stream: "av.stream.Stream") -> str:
         lang = stream.metadata.get("language")
-        name = stream.codec_context.name if stream.codec_context is not None else stream.metadata.get("handler_name", "data")
+        name = (
+            stream.codec_context.name
+            if stream.codec_context is not None
+            else stream.metadata.get("handler_name", "data")
+        )
         return f"{stream.type} track {stream.index} ({name}{', ' + lang if lang and lang != 'und' else ''})"
 
     def _plan(self, stream: "av.stream.Stream") -> _Track | None:
@@ -155,7 +160,9 @@ class TrackCopier:
 
     def _convert_text(self, stream: "av.stream.Stream", codec: str, target: str, shift: Fraction) -> _Track | None:
         if target not in self.container.supported_codecs or codec in ("ass", "ssa"):
-            self.notes.append(f"dropped {self._describe(stream)}: the {_format(self.container)} container cannot hold it")
+            self.notes.append(
+                f"dropped {self._describe(stream)}: the {_format(self.container)} container cannot hold it"
+            )
             return None
         out = self.container.add_stream(target)
         # Text subtitle encoders need an ASS header to open; the packets are converted here, not encoded.

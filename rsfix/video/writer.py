@@ -27,6 +27,7 @@ the same conversion and HDR stays HDR; an untagged input gets BT.709, limited ra
 8-bit RGB between decoder and encoder: a 10-bit output keeps the depth, tags and players'
 behaviour, not more than 8 bits of precision.
 """
+
 from __future__ import annotations
 
 import os
@@ -38,7 +39,14 @@ from typing import TYPE_CHECKING, BinaryIO
 import numpy as np
 
 from rsfix.video.reader import (
-    STDIO, ColorTags, VideoError, VideoInfo, VideoReader, matrix_name, reserve_temp_path, source_name,
+    STDIO,
+    ColorTags,
+    VideoError,
+    VideoInfo,
+    VideoReader,
+    matrix_name,
+    reserve_temp_path,
+    source_name,
 )
 from rsfix.video.threads import CloseOrAbort
 from rsfix.video.tracks import TrackCopier, copy_tags
@@ -74,8 +82,10 @@ def resolve_encoding(info: VideoInfo, codec: str = "auto", pix_fmt: str = "auto"
         pix_fmt = "yuv420p"
         if deep and codec in ("libx264", "h264"):
             # 10-bit H.264 exists but few players decode it: stay 8-bit unless asked.
-            note = (f"{info.bit_depth}-bit input written as 8-bit H.264 (few players decode 10-bit H.264; "
-                    f"--codec auto writes 10-bit HEVC, --pix-fmt yuv420p10le keeps 10 bits in H.264)")
+            note = (
+                f"{info.bit_depth}-bit input written as 8-bit H.264 (few players decode 10-bit H.264; "
+                f"--codec auto writes 10-bit HEVC, --pix-fmt yuv420p10le keeps 10 bits in H.264)"
+            )
         elif deep:
             try:
                 formats = [f.name for f in av.codec.Codec(codec, "w").video_formats or ()]
@@ -85,7 +95,10 @@ def resolve_encoding(info: VideoInfo, codec: str = "auto", pix_fmt: str = "auto"
             if ten is not None:
                 pix_fmt = ten
             else:
-                note = f"{info.bit_depth}-bit input written as 8-bit ({codec} has no 10-bit 4:2:0 format; try --codec libx265)"
+                note = (
+                    f"{info.bit_depth}-bit input written as 8-bit ({codec} has no 10-bit 4:2:0 format; "
+                    "try --codec libx265)"
+                )
     elif deep and _bit_depth_of(pix_fmt) <= 8:
         note = f"{info.bit_depth}-bit input written as 8-bit (--pix-fmt {pix_fmt})"
     return codec, pix_fmt, note
@@ -185,9 +198,7 @@ class VideoWriter(CloseOrAbort):
                 )
             width += width % 2 if self._even_w else 0
             height += height % 2 if self._even_h else 0
-            self.notes.append(
-                f"padded {info.width}x{info.height} to {width}x{height} ({pix_fmt} needs an even size)"
-            )
+            self.notes.append(f"padded {info.width}x{info.height} to {width}x{height} ({pix_fmt} needs an even size)")
         self.size = (width, height)
         self.codec, self.pix_fmt = codec, pix_fmt
         # Output frame i takes input frame i's time (VFR kept), else i / fps.
@@ -234,9 +245,7 @@ class VideoWriter(CloseOrAbort):
         except (av.FFmpegError, ValueError) as exc:
             self._remove_temp()
             what = f"format {fmt!r}" if fmt else f"a format for the suffix {Path(str(self._final)).suffix!r}"
-            raise VideoError(
-                f"{self.name}: cannot write {what} ({exc}); use .mp4, .mkv or .mov"
-            ) from exc
+            raise VideoError(f"{self.name}: cannot write {what} ({exc}); use .mp4, .mkv or .mov") from exc
 
     def _add_video(
         self, encoder: "av.codec.Codec", codec: str, crf: int, preset: str, pix_fmt: str, threads: int
@@ -244,9 +253,7 @@ class VideoWriter(CloseOrAbort):
         import av
 
         if encoder.name not in self._container.supported_codecs:
-            raise VideoError(
-                f"{self.name}: the {self._container.format.name} container cannot hold {codec} video"
-            )
+            raise VideoError(f"{self.name}: the {self._container.format.name} container cannot hold {codec} video")
         options: dict[str, str] = {}
         if codec in CRF_CODECS:
             options["crf"] = str(crf)
@@ -391,7 +398,6 @@ class VideoWriter(CloseOrAbort):
         if self._temp is not None:
             self._temp.unlink(missing_ok=True)
             self._temp = None
-
 
 
 def _check_codec(codec: str, pix_fmt: str) -> "av.codec.Codec":

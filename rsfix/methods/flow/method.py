@@ -16,6 +16,7 @@ No learned weights. For a pair of top-to-bottom RS frames (prev = frame 0, cur =
 
 docs/flow-method.md has the measurements behind each choice.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -218,7 +219,12 @@ def _resize_flow(flow: np.ndarray, size: tuple[int, int]) -> np.ndarray:
 
 
 def _backward_maps(
-    f01: np.ndarray, f10: np.ndarray, gamma: float, tau: float, consistency_px: float, frame_h: int,
+    f01: np.ndarray,
+    f10: np.ndarray,
+    gamma: float,
+    tau: float,
+    consistency_px: float,
+    frame_h: int,
     extra: Sequence[np.ndarray] | None = None,
 ) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
     """Backward displacements, fusion weights and holes, on the grid of the flows.
@@ -264,7 +270,12 @@ def _backward_maps(
 
 
 def motion_extra(
-    cfg: FlowMethodConfig, f01: np.ndarray, f10: np.ndarray, grey: tuple[np.ndarray, np.ndarray], gamma: float, tau: float,
+    cfg: FlowMethodConfig,
+    f01: np.ndarray,
+    f10: np.ndarray,
+    grey: tuple[np.ndarray, np.ndarray],
+    gamma: float,
+    tau: float,
 ) -> list[np.ndarray] | None:
     """The motion model's correction of the constant-velocity displacements, or None.
 
@@ -291,7 +302,13 @@ def motion_extra(
 
 
 def warp_frames(
-    prev: np.ndarray, cur: np.ndarray, f01: np.ndarray, f10: np.ndarray, gamma: float, tau: float, consistency_px: float,
+    prev: np.ndarray,
+    cur: np.ndarray,
+    f01: np.ndarray,
+    f10: np.ndarray,
+    gamma: float,
+    tau: float,
+    consistency_px: float,
     extra: Sequence[np.ndarray] | None = None,
 ) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray, list[np.ndarray]]:
     """Warp both frames to tau (step 3 of the module docstring).
@@ -311,7 +328,9 @@ def warp_frames(
     h, w = cur.shape[:2]
     work = (max(1, round(w / WORK_SCALE)), max(1, round(h / WORK_SCALE)))
     extra_work = None if extra is None else [_resize_flow(e, work) for e in extra]
-    back, weight, holes = _backward_maps(_resize_flow(f01, work), _resize_flow(f10, work), gamma, tau, consistency_px, h, extra_work)
+    back, weight, holes = _backward_maps(
+        _resize_flow(f01, work), _resize_flow(f10, work), gamma, tau, consistency_px, h, extra_work
+    )
     grid = _grid(h, w)
     warped, coords = [], []
     for frame, b in zip((prev, cur), back):
@@ -323,7 +342,9 @@ def warp_frames(
     return warped, weight, holes, coords
 
 
-def fuse_frames(warped: list[np.ndarray], weight: list[np.ndarray], holes: np.ndarray) -> tuple[np.ndarray, list[np.ndarray], np.ndarray]:
+def fuse_frames(
+    warped: list[np.ndarray], weight: list[np.ndarray], holes: np.ndarray
+) -> tuple[np.ndarray, list[np.ndarray], np.ndarray]:
     """Blend the two HxWx4 uint8 warped frames and inpaint the holes (step 4).
 
     Returns the HxWx3 uint8 RGB image, the two HxW float32 full-resolution weights and the
@@ -381,7 +402,9 @@ class FlowResult:
     parts: FlowParts | None = None
 
 
-def estimate_flows(prev: np.ndarray, cur: np.ndarray, dis: cv2.DISOpticalFlow) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+def estimate_flows(
+    prev: np.ndarray, cur: np.ndarray, dis: cv2.DISOpticalFlow
+) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
     """Step 1: DIS flows both ways between two HxWx3 uint8 RGB frames.
 
     Returns F01 (prev -> cur) and F10 (cur -> prev), each HxWx2 float32 (x, y) in pixels, and
@@ -391,8 +414,9 @@ def estimate_flows(prev: np.ndarray, cur: np.ndarray, dis: cv2.DISOpticalFlow) -
     return _dis_flow(dis, g0, g1), _dis_flow(dis, g1, g0), (g0, g1)
 
 
-def undistortion_flows(f01: np.ndarray, f10: np.ndarray, gamma: float, tau: float,
-                       extra: Sequence[np.ndarray] | None) -> tuple[np.ndarray, np.ndarray]:
+def undistortion_flows(
+    f01: np.ndarray, f10: np.ndarray, gamma: float, tau: float, extra: Sequence[np.ndarray] | None
+) -> tuple[np.ndarray, np.ndarray]:
     """The HxWx2 float32 undistortion flows of prev and cur: constant velocity plus ``extra``."""
     flows = [displacement_to_target(f01, 0, gamma, tau), displacement_to_target(f10, 1, gamma, tau)]
     if extra is not None:
@@ -455,8 +479,13 @@ def run_flow_method(
     parts = None
     if keep_parts:
         parts = FlowParts(
-            image=_to_float(image), warped=[_to_float(x[..., :3]) for x in warped], weights=weights, coords=coords,
-            holes=holes.astype(bool), flow_prev=flow_prev, flow_cur=flow_cur,
+            image=_to_float(image),
+            warped=[_to_float(x[..., :3]) for x in warped],
+            weights=weights,
+            coords=coords,
+            holes=holes.astype(bool),
+            flow_prev=flow_prev,
+            flow_cur=flow_cur,
         )
     return FlowResult(image, flow_prev, flow_cur, parts)
 
@@ -466,7 +495,9 @@ def _to_float(image: np.ndarray) -> np.ndarray:
     return image.astype(np.float32) * np.float32(1.0 / 255.0)
 
 
-def _global_shutter(prev: np.ndarray, cur: np.ndarray, target_frame: int, want_flow: bool, keep_parts: bool) -> FlowResult:
+def _global_shutter(
+    prev: np.ndarray, cur: np.ndarray, target_frame: int, want_flow: bool, keep_parts: bool
+) -> FlowResult:
     """Readout 0: the target frame as it is, zero flows, and parts that say so."""
     h, w = cur.shape[:2]
     image = (cur if target_frame == 1 else prev).copy()
@@ -477,8 +508,15 @@ def _global_shutter(prev: np.ndarray, cur: np.ndarray, target_frame: int, want_f
     if keep_parts:
         grid = _grid(h, w)
         one = np.ones((h, w), np.float32)
-        parts = FlowParts(_to_float(image), [_to_float(f) for f in (prev, cur)], [one * (target_frame == 0), one * (target_frame == 1)],
-                          [grid, grid.copy()], np.zeros((h, w), bool), zeros, zeros.copy())
+        parts = FlowParts(
+            _to_float(image),
+            [_to_float(f) for f in (prev, cur)],
+            [one * (target_frame == 0), one * (target_frame == 1)],
+            [grid, grid.copy()],
+            np.zeros((h, w), bool),
+            zeros,
+            zeros.copy(),
+        )
     return FlowResult(image, zeros, zeros.copy(), parts)
 
 
@@ -516,7 +554,9 @@ class FlowCorrector:
     def describe(self) -> dict[str, object]:
         return {"method": self.name, "readout": self.cfg.readout, "target": self.cfg.target, "device": self.device}
 
-    def correct_batch(self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray], want_flow: bool = False) -> list[Correction]:
+    def correct_batch(
+        self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray], want_flow: bool = False
+    ) -> list[Correction]:
         """Correct N pairs of HxWx3 uint8 RGB top-to-bottom frames; flows only if ``want_flow``."""
         if len(prev) != len(cur):
             raise ValueError(f"got {len(prev)} previous frames but {len(cur)} current frames")
@@ -532,8 +572,15 @@ def _check_frames(prev: np.ndarray, cur: np.ndarray) -> None:
     """Raise ValueError unless prev and cur are HxWx3 uint8 arrays of one size (H, W >= 2)."""
     for name, f in (("prev", prev), ("cur", cur)):
         if not isinstance(f, np.ndarray) or f.ndim != 3 or f.shape[2] != 3 or f.dtype != np.uint8:
-            raise ValueError(f"{name} must be an HxWx3 uint8 RGB array, got {getattr(f, 'shape', None)} {getattr(f, 'dtype', type(f).__name__)}")
+            raise ValueError(
+                (
+                    f"{name} must be an HxWx3 uint8 RGB array, got {getattr(f, 'shape', None)} "
+                    f"{getattr(f, 'dtype', type(f).__name__)}"
+                )
+            )
     if prev.shape != cur.shape:
         raise ValueError(f"prev {prev.shape} and cur {cur.shape} differ in size")
     if min(cur.shape[:2]) < MIN_SIZE:
-        raise ValueError(f"frames of {cur.shape[1]}x{cur.shape[0]} are too small for optical flow (at least {MIN_SIZE}x{MIN_SIZE})")
+        raise ValueError(
+            f"frames of {cur.shape[1]}x{cur.shape[0]} are too small for optical flow (at least {MIN_SIZE}x{MIN_SIZE})"
+        )

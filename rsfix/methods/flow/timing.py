@@ -4,6 +4,7 @@ Time is measured in frame periods: row y of frame k (0-based, top-to-bottom scan
 read at ``k + gamma * y / H``, where gamma in [0, 1] is the readout time as a fraction of the
 frame period (1 = the sensor reads rows during the whole period, as in Carla-RS/Fastec-RS).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -15,7 +16,9 @@ def check_readout(gamma: float) -> float:
     """Return ``gamma`` as a float, or raise ValueError unless 0 <= gamma <= 1 (0 = global shutter)."""
     g = float(gamma)
     if not np.isfinite(g) or g < 0.0 or g > 1.0:
-        raise ValueError(f"readout must be a fraction of the frame period in [0, 1] (0 = global shutter), got {gamma!r}")
+        raise ValueError(
+            f"readout must be a fraction of the frame period in [0, 1] (0 = global shutter), got {gamma!r}"
+        )
     return g
 
 

@@ -46,6 +46,7 @@ All of this is small dense algebra (12 parameters, a few thousand points): float
 the CPU (the 12x12 normal equations in float64), whatever device the caller uses elsewhere.
 float32 measured 1.8x faster than float64 with the same results on the tuning pairs.
 """
+
 from __future__ import annotations
 
 import math
@@ -132,8 +133,15 @@ def rotation_vector(theta: torch.Tensor, t: torch.Tensor, w: float) -> torch.Ten
     return omega * dt + 0.5 * alpha * dt**2 + p * sin + q * cos
 
 
-def _match(cam: _Camera, theta: torch.Tensor, w: float, xy: torch.Tensor, frame: int, y_other: torch.Tensor,
-           eps: torch.Tensor | None = None) -> torch.Tensor:
+def _match(
+    cam: _Camera,
+    theta: torch.Tensor,
+    w: float,
+    xy: torch.Tensor,
+    frame: int,
+    y_other: torch.Tensor,
+    eps: torch.Tensor | None = None,
+) -> torch.Tensor:
     """Where pixels xy [N, 2] of ``frame`` appear in the other frame under the model: [N, 2].
 
     The other frame's row time depends on the row the point lands in, so it is solved by
@@ -177,7 +185,7 @@ def _huber(r: torch.Tensor, scale: float) -> tuple[torch.Tensor, torch.Tensor]:
 def _grid_points(h: int, w: int, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Row and column indices of a regular grid of about n points over an h x w image."""
     step = max(1, int(round(math.sqrt(h * w / n))))
-    ys, xs = np.mgrid[step // 2:h:step, step // 2:w:step]
+    ys, xs = np.mgrid[step // 2 : h : step, step // 2 : w : step]
     return ys.ravel(), xs.ravel()
 
 
@@ -209,32 +217,55 @@ class _Linearised:
         """d landed / d theta [..., N, 2, 12] for one w or [F, 1] of them (the other row time held
         fixed: it moves by ~speed / H per row)."""
         bo, bt = _basis(self.t_own, w), _basis(self.t_other, w)
-        jac = self.s_own[:, :, None, :] * bo[..., :, None, :, None] + self.s_other[:, :, None, :] * bt[..., :, None, :, None]
+        jac = (
+            self.s_own[:, :, None, :] * bo[..., :, None, :, None]
+            + self.s_other[:, :, None, :] * bt[..., :, None, :, None]
+        )
         return jac.reshape(*bo.shape[:-1], 2, 12)
 
 
-def _linearise(cam: _Camera, theta: torch.Tensor, w: float, xy: torch.Tensor, frame: int, y_other: torch.Tensor) -> _Linearised:
+def _linearise(
+    cam: _Camera, theta: torch.Tensor, w: float, xy: torch.Tensor, frame: int, y_other: torch.Tensor
+) -> _Linearised:
     """Matches and their sensitivities to the rotation at both row times, by forward differences."""
     step = 1e-4  # rad: far below any motion, far above float32 rounding of pixel positions
     n = len(xy)
     # One batched call for the point and its six perturbations (the per-call overhead of the
     # small tensor operations, not the arithmetic, is what costs here).
-    eps = (torch.cat([torch.zeros(1, 6, dtype=_DT), torch.eye(6, dtype=_DT) * step]))[:, None, :].expand(7, n, 6).reshape(-1, 6)
+    eps = (
+        (torch.cat([torch.zeros(1, 6, dtype=_DT), torch.eye(6, dtype=_DT) * step]))[:, None, :]
+        .expand(7, n, 6)
+        .reshape(-1, 6)
+    )
     out = _match(cam, theta, w, xy.repeat(7, 1), frame, y_other.repeat(7), eps).reshape(7, n, 2)
     landed = out[0]
     sens = ((out[1:] - landed) / step).permute(1, 2, 0)  # [N, 2, 6]
-    return _Linearised(landed, sens[..., :3], sens[..., 3:], cam.time(xy[:, 1], frame), cam.time(landed[:, 1], 1 - frame))
+    return _Linearised(
+        landed, sens[..., :3], sens[..., 3:], cam.time(xy[:, 1], frame), cam.time(landed[:, 1], 1 - frame)
+    )
 
 
-def _solve(jac: torch.Tensor, r: torch.Tensor, weight: torch.Tensor, theta: torch.Tensor, free: torch.Tensor, ridge: torch.Tensor) -> torch.Tensor:
+def _solve(
+    jac: torch.Tensor,
+    r: torch.Tensor,
+    weight: torch.Tensor,
+    theta: torch.Tensor,
+    free: torch.Tensor,
+    ridge: torch.Tensor,
+) -> torch.Tensor:
     """One weighted, ridge-regularised Gauss-Newton step on the ``free`` [12] parameters: the new theta."""
     jac, r, weight, th, free, ridge = (x.double() for x in (jac * free, r, weight, theta, free, ridge))
-    a = jac.T @ (jac * weight[:, None]) + torch.diag(ridge * free + (1 - free)) + 1e-9 * torch.eye(12, dtype=torch.float64)
+    a = (
+        jac.T @ (jac * weight[:, None])
+        + torch.diag(ridge * free + (1 - free))
+        + 1e-9 * torch.eye(12, dtype=torch.float64)
+    )
     return (th - torch.linalg.solve(a, jac.T @ (weight * r) + ridge * free * th) * free).to(_DT)
 
 
-def _flow_step(cam: _Camera, data: list[tuple[int, torch.Tensor, torch.Tensor]], theta: torch.Tensor, w: float
-               ) -> tuple[torch.Tensor, torch.Tensor, list[_Linearised]]:
+def _flow_step(
+    cam: _Camera, data: list[tuple[int, torch.Tensor, torch.Tensor]], theta: torch.Tensor, w: float
+) -> tuple[torch.Tensor, torch.Tensor, list[_Linearised]]:
     """Residuals [M] (predicted minus measured matches), their Jacobian [M, 12] and the linearisations."""
     lins = [_linearise(cam, theta, w, p, k, m[:, 1]) for k, p, m in data]
     r = torch.cat([(lin.landed - m).reshape(-1) for lin, (_, _, m) in zip(lins, data)])
@@ -253,7 +284,9 @@ def _observable(freqs: np.ndarray) -> np.ndarray:
     return freqs[2 * np.abs(np.sin(np.pi * freqs)) >= MIN_GAIN]
 
 
-def _flow_fit(cam: _Camera, data: list[tuple[int, torch.Tensor, torch.Tensor]]) -> tuple[torch.Tensor, tuple[float, torch.Tensor] | None]:
+def _flow_fit(
+    cam: _Camera, data: list[tuple[int, torch.Tensor, torch.Tensor]]
+) -> tuple[torch.Tensor, tuple[float, torch.Tensor] | None]:
     """Step 1: the smooth fit and, when any frequency helps, the best vibration fit (freq, theta)."""
     smooth_free = torch.tensor([1.0] * 6 + [0.0] * 6, dtype=_DT)
     ridge = torch.tensor([0.0] * 6 + [RIDGE] * 6, dtype=_DT)
@@ -309,11 +342,19 @@ def _sampler(img: np.ndarray) -> Callable[[torch.Tensor], torch.Tensor]:
     def sample(xy: torch.Tensor) -> torch.Tensor:
         g = torch.stack([xy[:, 0] / max(w - 1, 1) * 2 - 1, xy[:, 1] / max(h - 1, 1) * 2 - 1], -1)[None, None]
         return F.grid_sample(stack, g, mode="bilinear", padding_mode="border", align_corners=True)[0, :, 0]
+
     return sample
 
 
-def _photo_refine(cam: _Camera, theta: torch.Tensor, f: float, grey: tuple[np.ndarray, np.ndarray], flows: tuple[np.ndarray, np.ndarray],
-                  free: torch.Tensor, iters: int) -> tuple[torch.Tensor, float]:
+def _photo_refine(
+    cam: _Camera,
+    theta: torch.Tensor,
+    f: float,
+    grey: tuple[np.ndarray, np.ndarray],
+    flows: tuple[np.ndarray, np.ndarray],
+    free: torch.Tensor,
+    iters: int,
+) -> tuple[torch.Tensor, float]:
     """Step 2: photometric Gauss-Newton on the ``free`` parameters; returns theta and its per-point cost."""
     imgs = [cv2.GaussianBlur(g.astype(np.float64) / 255.0, (0, 0), PHOTO_BLUR) for g in grey]
     samplers = [_sampler(im) for im in imgs]
@@ -321,8 +362,14 @@ def _photo_refine(cam: _Camera, theta: torch.Tensor, f: float, grey: tuple[np.nd
     ys, xs = _grid_points(h, w_img, PHOTO_POINTS)
     pts = torch.from_numpy(np.stack([xs, ys], 1).astype(np.float32))
     w = _angular(f)
-    data = [(k, torch.from_numpy(imgs[k][ys, xs].astype(np.float32)), pts[:, 1] + torch.from_numpy(flows[k][ys, xs, 1].astype(np.float32)))
-            for k in (0, 1)]
+    data = [
+        (
+            k,
+            torch.from_numpy(imgs[k][ys, xs].astype(np.float32)),
+            pts[:, 1] + torch.from_numpy(flows[k][ys, xs, 1].astype(np.float32)),
+        )
+        for k in (0, 1)
+    ]
     no_ridge = torch.zeros(12, dtype=_DT)
     for it in range(iters + 1):
         jacs, res = [], []
@@ -333,7 +380,9 @@ def _photo_refine(cam: _Camera, theta: torch.Tensor, f: float, grey: tuple[np.nd
             else:
                 landed = _match(cam, theta, w, pts, k, y_guess)
             value, gx, gy = samplers[1 - k](landed)
-            inside = ((landed[:, 0] > 1) & (landed[:, 0] < w_img - 2) & (landed[:, 1] > 1) & (landed[:, 1] < h - 2)).to(_DT)
+            inside = ((landed[:, 0] > 1) & (landed[:, 0] < w_img - 2) & (landed[:, 1] > 1) & (landed[:, 1] < h - 2)).to(
+                _DT
+            )
             res.append((value - own) * inside)
             if it < iters:
                 jm = lin.jacobian(w)
@@ -346,8 +395,14 @@ def _photo_refine(cam: _Camera, theta: torch.Tensor, f: float, grey: tuple[np.nd
     raise AssertionError("unreachable")
 
 
-def fit_wobble(f01: np.ndarray, f10: np.ndarray, grey: tuple[np.ndarray, np.ndarray], gamma: float,
-               focal: float | None = None, fb: tuple[np.ndarray, np.ndarray] | None = None) -> WobbleFit:
+def fit_wobble(
+    f01: np.ndarray,
+    f10: np.ndarray,
+    grey: tuple[np.ndarray, np.ndarray],
+    gamma: float,
+    focal: float | None = None,
+    fb: tuple[np.ndarray, np.ndarray] | None = None,
+) -> WobbleFit:
     """Fit the rotation trajectory of one RS pair (module docstring, steps 1-3).
 
     Args:
@@ -385,7 +440,9 @@ def fit_wobble(f01: np.ndarray, f10: np.ndarray, grey: tuple[np.ndarray, np.ndar
     return WobbleFit(theta0.numpy(), 0.0, focal, (cost0, cost_j))
 
 
-def wobble_extra(fit: WobbleFit, f01: np.ndarray, f10: np.ndarray, gamma: float, tau: float, frame_width: int) -> list[np.ndarray]:
+def wobble_extra(
+    fit: WobbleFit, f01: np.ndarray, f10: np.ndarray, gamma: float, tau: float, frame_width: int
+) -> list[np.ndarray]:
     """Per frame (0, 1) the hxwx2 float32 correction of the constant-velocity undistortion flow.
 
     For each pixel p of frame k: the model's displacement of p to the global-shutter image at

@@ -3,6 +3,7 @@
 Each pair runs the flow method (:func:`rsfix.methods.flow.method.run_flow_method` with its
 intermediates, CPU, OpenCV) and then :func:`rsfix.methods.hybrid.model.refine` on the whole frame.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -19,7 +20,9 @@ from rsfix.methods.registry import HYBRID_MODEL
 MODEL_NAME = HYBRID_MODEL  # the ``model`` metadata of its weights files
 
 
-def inputs_from_parts(prev: np.ndarray, cur: np.ndarray, parts: FlowParts, device: torch.device | str = "cpu") -> HybridInputs:
+def inputs_from_parts(
+    prev: np.ndarray, cur: np.ndarray, parts: FlowParts, device: torch.device | str = "cpu"
+) -> HybridInputs:
     """One pair's HybridInputs (batch of 1, whole frame) from its HxWx3 uint8 RGB frames and flow-method parts."""
     h = cur.shape[0]
     t = lambda a: torch.from_numpy(np.ascontiguousarray(a)).to(device)  # noqa: E731
@@ -79,8 +82,14 @@ class HybridCorrector:
     lookahead = 0
     frame_dtype = np.uint8
 
-    def __init__(self, net: HybridNet, cfg: FlowMethodConfig = FlowMethodConfig(), device: torch.device | str = "cpu",
-                 autocast_bf16: bool = False, weights: str | None = None) -> None:
+    def __init__(
+        self,
+        net: HybridNet,
+        cfg: FlowMethodConfig = FlowMethodConfig(),
+        device: torch.device | str = "cpu",
+        autocast_bf16: bool = False,
+        weights: str | None = None,
+    ) -> None:
         if cfg.target != "first" or cfg.target_frame != 1:
             raise ValueError("the hybrid network is trained for target='first' of the current frame only")
         self.weights = weights
@@ -104,7 +113,9 @@ class HybridCorrector:
             return Correction(image=np.ascontiguousarray(image))
         return Correction(image=np.ascontiguousarray(image), flow_prev=parts.flow_prev, flow_cur=parts.flow_cur)
 
-    def correct_batch(self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray], want_flow: bool = False) -> list[Correction]:
+    def correct_batch(
+        self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray], want_flow: bool = False
+    ) -> list[Correction]:
         """Correct N pairs of HxWx3 uint8 RGB top-to-bottom frames; flows only if ``want_flow``."""
         if len(prev) != len(cur):
             raise ValueError(f"got {len(prev)} previous frames but {len(cur)} current frames")

@@ -14,6 +14,7 @@ coordinates plus the predicted correction, a is the flow method's weight of ``pr
 a' = sigmoid(logit(a) + l). The two blends use the same sampler, so they cancel exactly
 when the corrections are zero and the inpainting of ``fused`` is kept.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -102,19 +103,31 @@ def features(inp: HybridInputs) -> torch.Tensor:
     """[B, 17, H, W] network input: warped frames, fused image, blend share, weights, holes,
     warp disagreement, backward displacement magnitudes, row time."""
     b, _, _, h, w = inp.warped.shape
-    ys, xs = torch.meshgrid(torch.arange(h, dtype=inp.coords.dtype, device=inp.coords.device),
-                            torch.arange(w, dtype=inp.coords.dtype, device=inp.coords.device), indexing="ij")
+    ys, xs = torch.meshgrid(
+        torch.arange(h, dtype=inp.coords.dtype, device=inp.coords.device),
+        torch.arange(w, dtype=inp.coords.dtype, device=inp.coords.device),
+        indexing="ij",
+    )
     # Displacement relative to the crop's own pixel grid only matters up to the crop offset,
     # which cancels in magnitude differences; use coords minus their per-crop mean instead.
     rel = inp.coords - inp.coords.mean(dim=(-2, -1), keepdim=True)
     grid = torch.stack([xs - xs.mean(), ys - ys.mean()])
     disp = (rel - grid).norm(dim=2) / DISP_SCALE  # [B, 2, H, W]
     diff = (inp.warped[:, 0] - inp.warped[:, 1]).abs().mean(1, keepdim=True)
-    return torch.cat([
-        inp.warped[:, 0], inp.warped[:, 1], inp.fused,
-        _prev_weight(inp.weights), (inp.weights * WEIGHT_SCALE).clamp(0, 1),
-        inp.holes, diff, disp, inp.rows,
-    ], 1)
+    return torch.cat(
+        [
+            inp.warped[:, 0],
+            inp.warped[:, 1],
+            inp.fused,
+            _prev_weight(inp.weights),
+            (inp.weights * WEIGHT_SCALE).clamp(0, 1),
+            inp.holes,
+            diff,
+            disp,
+            inp.rows,
+        ],
+        1,
+    )
 
 
 def _sample(frames: torch.Tensor, coords: torch.Tensor) -> torch.Tensor:
@@ -149,5 +162,7 @@ def refine(net: HybridNet, inp: HybridInputs, autocast_bf16: bool = False) -> to
     f_prev, f_cur = inp.frames[:, 0], inp.frames[:, 1]
     c_prev, c_cur = inp.coords[:, 0], inp.coords[:, 1]
     base = base_a * _sample(f_prev, c_prev) + (1 - base_a) * _sample(f_cur, c_cur)
-    new = new_a * _sample(f_prev, c_prev + FLOW_SCALE * d_prev) + (1 - new_a) * _sample(f_cur, c_cur + FLOW_SCALE * d_cur)
+    new = new_a * _sample(f_prev, c_prev + FLOW_SCALE * d_prev) + (1 - new_a) * _sample(
+        f_cur, c_cur + FLOW_SCALE * d_cur
+    )
     return inp.fused + (new - base) + residual

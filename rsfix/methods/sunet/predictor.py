@@ -1,4 +1,5 @@
 """The numpy-facing SUNet predictor: uint8 RGB frames in, corrected frames and flows out."""
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -26,7 +27,9 @@ def load_model(weights: str | Path | None = None, device: str | torch.device = "
 
     path = Path(weights) if weights is not None else default_weights_path()
     if path is None:
-        raise FileNotFoundError(f"no SUNet weights found: pass a weights file or set {WEIGHTS_ENV} (see weights/README.md)")
+        raise FileNotFoundError(
+            f"no SUNet weights found: pass a weights file or set {WEIGHTS_ENV} (see weights/README.md)"
+        )
     return load_sunet(path, device=device)
 
 
@@ -67,8 +70,9 @@ class SUNetPredictor:
     lookahead = 0
     frame_dtype = np.uint8
 
-    def __init__(self, model: SUNet, device: str | torch.device = "auto", precision: str = "auto",
-                 weights: str | None = None) -> None:
+    def __init__(
+        self, model: SUNet, device: str | torch.device = "auto", precision: str = "auto", weights: str | None = None
+    ) -> None:
         self.weights = weights
         self.notes: list[str] = []  # remarks for the user (e.g. how these weights measured)
         dev = device if isinstance(device, torch.device) else select_device(device)
@@ -84,8 +88,12 @@ class SUNetPredictor:
         return self.config.device
 
     def describe(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"method": self.name, "weights": self.weights, "device": str(self.device),
-                               "precision": self.config.precision}
+        out: dict[str, Any] = {
+            "method": self.name,
+            "weights": self.weights,
+            "device": str(self.device),
+            "precision": self.config.precision,
+        }
         return {**out, "notes": list(self.notes)} if self.notes else out
 
     def correct_first(self, first: np.ndarray, second: np.ndarray, want_flow: bool = False) -> Correction:
@@ -96,7 +104,9 @@ class SUNetPredictor:
         """One pair of HxWx3 uint8 RGB frames (top-to-bottom scan) -> the GS frame at ``cur``'s first scanline."""
         return self.correct_batch([prev], [cur], want_flow=True)[0]
 
-    def correct_batch(self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray], want_flow: bool = False) -> list[Correction]:
+    def correct_batch(
+        self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray], want_flow: bool = False
+    ) -> list[Correction]:
         """N pairs -> N corrections; halves the batch and retries on out-of-memory."""
         n = len(prev)
         step = min(n, self.max_batch or n)
@@ -115,11 +125,14 @@ class SUNetPredictor:
                     torch.cuda.empty_cache()
         return out
 
-    def _encode_pairs(self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray]) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+    def _encode_pairs(
+        self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray]
+    ) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
         """Encoder features of ``prev`` and ``cur`` (per level, [N, C, h, w]), each distinct
         frame encoded once: ``prev[i]`` equal to ``cur[i - 1]`` (or, for i = 0, to the last
         frame of the previous call) reuses that frame's features. Frames are compared by
         value, so a caller that refills one buffer gets no stale features."""
+
         def same(a: np.ndarray, b: np.ndarray) -> bool:
             return a is b or (a.shape == b.shape and np.array_equal(a, b))
 

@@ -5,6 +5,7 @@ On CPUs with AMX the fast path runs the network in bfloat16 on channels-last ten
 convolutions (:mod:`rsfix.model.fused`), the banded cost volume and the tiled forward splat
 of :mod:`rsfix.ops.fast`. See docs/performance.md for the measured effect of each choice.
 """
+
 from __future__ import annotations
 
 import copy
@@ -29,8 +30,10 @@ def fast_ops(dtype: torch.dtype) -> SUNetOps:
     """The optimised path's operations for a network running in ``dtype``: banded cost volume,
     tiled forward splat with its tile products in bfloat16 when the network is (AMX), else float32."""
     matmul = torch.bfloat16 if dtype == torch.bfloat16 else torch.float32
-    return SUNetOps(cost_pair=partial(cost_pair_fast, negative_slope=LEAKY_SLOPE),
-                    splat=partial(forward_splat_tiled, matmul_dtype=matmul))
+    return SUNetOps(
+        cost_pair=partial(cost_pair_fast, negative_slope=LEAKY_SLOPE),
+        splat=partial(forward_splat_tiled, matmul_dtype=matmul),
+    )
 
 
 @dataclass(frozen=True)
@@ -65,7 +68,7 @@ def cpu_has_amx_bf16(cpuinfo: Path = Path("/proc/cpuinfo")) -> bool:
 
 
 def select_precision(name: str, device: torch.device) -> str:
-    """"auto" or an explicit "fp32" / "bf16" / "fp16" -> the precision to run at on ``device``.
+    """ "auto" or an explicit "fp32" / "bf16" / "fp16" -> the precision to run at on ``device``.
 
     auto: on CUDA bf16 where supported, else fp16; fp16 on MPS; bf16 on CPUs with AMX;
     fp32 elsewhere. Raises ValueError for an unknown name or fp16 on CPU (no fast kernels).
@@ -125,7 +128,12 @@ class SUNetRunner:
             pixels (channel 0 = x), the 1/2-scale flow upsampled x2 bilinearly and doubled.
         """
         if rs1.shape != rs2.shape or rs1.dim() != 4 or rs1.shape[1] != 3:
-            raise ValueError(f"SUNetRunner needs two RGB batches [B, 3, H, W] of one shape, got {tuple(rs1.shape)} and {tuple(rs2.shape)}")
+            raise ValueError(
+                (
+                    f"SUNetRunner needs two RGB batches [B, 3, H, W] of one shape, got {tuple(rs1.shape)} and "
+                    f"{tuple(rs2.shape)}"
+                )
+            )
         if self._compiled is not None:  # the compiled module is the whole forward pass
             padder = InputPadder(rs1.shape[-2], rs1.shape[-1])
             out = self._compiled(self._prepare(rs1, padder), self._prepare(rs2, padder), ops=self.ops)
@@ -161,7 +169,9 @@ class SUNetRunner:
         image = padder.unpad(out.image.float()).clamp(0.0, 1.0).contiguous()
         # contiguous before interpolating: bilinear on a 2-channel channels_last tensor is slow.
         flows = tuple(
-            padder.unpad(2.0 * F.interpolate(f.float().contiguous(), scale_factor=2.0, mode="bilinear", align_corners=False)).contiguous()
+            padder.unpad(
+                2.0 * F.interpolate(f.float().contiguous(), scale_factor=2.0, mode="bilinear", align_corners=False)
+            ).contiguous()
             for f in out.flows[0]
         )
         return image, flows[0], flows[1]
