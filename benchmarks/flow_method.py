@@ -24,7 +24,7 @@ import numpy as np
 from skimage.metrics import peak_signal_noise_ratio
 
 from rsfix.data.synth import SynthConfig, render_pair
-from rsfix.methods.flow.method import PRESETS, FlowMethodConfig, Timings, make_dis, run_flow_method
+from rsfix.methods.flow.method import PRESETS, FlowMethodConfig, Timings, dis_for, run_flow_method
 
 
 @dataclass(frozen=True)
@@ -72,7 +72,7 @@ def run_case(
 ) -> dict[str, float]:
     """Mean PSNRs of method and identity, and median stage timings, over the pairs ``data``."""
     cfg = FlowMethodConfig(readout=case.gamma, target=case.target, preset=preset, patch_stride=stride, motion=motion)
-    dis = make_dis(preset, stride)
+    dis = dis_for(cfg)
     rows: dict[str, list[float]] = {
         k: [] for k in ("psnr", "psnr_mask", "id", "id_mask", "flow_ms", "motion_ms", "warp_ms", "fuse_ms", "total_ms")
     }

@@ -24,23 +24,14 @@ import tempfile
 import time
 from pathlib import Path
 
+from _machine import cpu_model  # benchmarks/_machine.py (this script's folder is on sys.path)
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def _spin() -> None:
     while True:
         pass
-
-
-def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                flags = Path("/proc/cpuinfo").read_text()
-                return line.split(":", 1)[1].strip() + (" (AMX)" if "amx_bf16" in flags else " (no AMX)")
-    except OSError:
-        pass
-    return "unknown CPU"
 
 
 def _run(clip: Path, method: str, threads: int, out: Path) -> float:
@@ -105,7 +96,7 @@ def main() -> None:
             check=True,
         )
         clips = {"flow": pan, "wobble": ROOT / "samples" / "rs_sample.mp4"}
-        print(f"{_cpu_model()}, {os.cpu_count()} cores; frames/s (pipeline, best of {a.repeat})")
+        print(f"{cpu_model()}; frames/s (pipeline, best of {a.repeat})")
         print("| method | busy processes | " + " | ".join(f"--threads {t}" for t in a.threads) + " |")
         print("|---|---|" + "---|" * len(a.threads))
         for method in a.methods:

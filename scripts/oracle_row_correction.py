@@ -30,9 +30,9 @@ from skimage.metrics import peak_signal_noise_ratio
 from rsfix.data.synth import SynthConfig, render_pair
 from rsfix.methods.flow.method import (
     FlowMethodConfig,
+    dis_for,
     estimate_flows,
     fuse_frames,
-    make_dis,
     run_flow_method,
     warp_frames,
 )
@@ -45,8 +45,11 @@ def flow_with_extra(
     """The flow method's HxWx3 float32 [0, 1] image of one uint8 pair with ``extra`` (per frame an
     HxWx2 float32 displacement in pixels) added to its undistortion flows (readout > 0)."""
     tau = target_time(cfg.target, cfg.readout, cfg.target_frame)
-    f01, f10, _ = estimate_flows(prev, cur, dis)  # type: ignore[arg-type]
-    warped, weight, holes, _ = warp_frames(prev, cur, f01, f10, cfg.readout, tau, cfg.consistency_px, extra)
+    flows = estimate_flows(prev, cur, cfg, dis)  # type: ignore[arg-type]
+    fill = None if cfg.fill_px is None else cfg.fill_px / flows.f01.shape[0]
+    warped, weight, holes, *_ = warp_frames(
+        prev, cur, flows.f01, flows.f10, cfg.readout, tau, cfg.consistency_px, extra, fill
+    )
     return fuse_frames(warped, weight, holes)[0].astype(np.float32) / np.float32(255.0)
 
 
@@ -76,8 +79,8 @@ def main() -> None:
     ap.add_argument("--motions", default="smooth,vibration")
     a = ap.parse_args()
     width, height = (int(v) for v in a.size.split("x"))
-    cfg = FlowMethodConfig()
-    dis = make_dis(cfg.preset, cfg.patch_stride)
+    cfg = FlowMethodConfig.quality("legacy")  # what docs/hybrid.md's oracle table measured
+    dis = dis_for(cfg)
     to_u8 = lambda x: (np.clip(x, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)  # noqa: E731
     print("| motion | pairs | flow method | row-shift oracle | row-affine oracle | exact-flow oracle |")
     print("|---|---|---|---|---|---|")

@@ -508,3 +508,15 @@ def test_main_turns_ctrl_c_during_imports_into_exit_130(
     with pytest.raises(SystemExit) as exit_info:
         rsfix.__main__.main()
     assert exit_info.value.code == 130 and capsys.readouterr().err == "rsfix: interrupted\n"
+
+
+def test_quality_presets_are_chosen_and_reported(clips: dict[str, Path], tmp_path: Path) -> None:
+    outs = {}
+    for q in ("fast", "best", "legacy"):
+        out = tmp_path / f"{q}.mkv"
+        r = invoke("correct", str(clips["silent"]), "-o", str(out), "-m", "flow", "--quality", q, "--json")
+        assert r.exit_code == 0, r.output
+        assert json.loads(r.stdout)["quality"] == q
+        outs[q] = decode(tmp_path / f"{q}.mkv")[0]
+    assert any(not np.array_equal(a, b) for a, b in zip(outs["fast"], outs["best"]))
+    assert invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "x.mkv"), "--quality", "ultra").exit_code == 2

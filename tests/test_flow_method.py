@@ -168,15 +168,17 @@ def test_a_correction_of_the_motion_model_enters_through_the_warp() -> None:
     constant-velocity displacements (how wobble and scripts/oracle_row_correction.py plug in):
     zero changes nothing; the simulator's exact residual under vibration, where constant
     velocity fails, lifts PSNR well above the method's own."""
-    from rsfix.methods.flow.method import estimate_flows, fuse_frames, make_dis, warp_frames
+    from rsfix.methods.flow.method import dis_for, estimate_flows, fuse_frames, warp_frames
 
     d = render_pair(7, SynthConfig(width=W, height=H, motion="vibration", textures="train"))
     prev, cur = _u8(d["rs"][0]), _u8(d["rs"][1])
-    base = run_flow_method(prev, cur, keep_parts=True)
-    f01, f10, _ = estimate_flows(prev, cur, make_dis("fast", 3))
+    cfg = FlowMethodConfig()
+    base = run_flow_method(prev, cur, cfg, keep_parts=True)
+    flows = estimate_flows(prev, cur, cfg, dis_for(cfg))
+    fill = cfg.fill_px / flows.f01.shape[0]
 
     def with_extra(extra: list[np.ndarray] | None) -> np.ndarray:
-        warped, weight, holes, _ = warp_frames(prev, cur, f01, f10, 1.0, 1.0, 1.0, extra)
+        warped, weight, holes, *_ = warp_frames(prev, cur, flows.f01, flows.f10, 1.0, 1.0, 1.0, extra, fill)
         return fuse_frames(warped, weight, holes)[0]
 
     zeros = [np.zeros_like(base.flow_prev), np.zeros_like(base.flow_cur)]
@@ -210,22 +212,26 @@ def _vibrating_pair(seed: int, freq: float, width: int = 320, height: int = 240)
 def test_wobble_model_finds_the_vibration_and_undoes_the_jello(freq: float) -> None:
     """Constant velocity cannot describe a camera shaking within a frame; the fitted rotation
     trajectory finds the shake's frequency and corrects far better."""
-    from rsfix.methods.flow.method import _grid, estimate_flows, fb_error, make_dis
+    from rsfix.methods.flow.method import _grid, dis_for, estimate_flows, fb_error
     from rsfix.methods.flow.wobble import fit_wobble
 
     d = _vibrating_pair(11, freq)
     prev, cur = _u8(d["rs"][0]), _u8(d["rs"][1])
     plain, _, plain_flow = correct_pair_flow_float(prev, cur, want_flow=True)
-    image, _, flow_cur = correct_pair_flow_float(prev, cur, FlowMethodConfig(motion="wobble"), want_flow=True)
+    image, _, flow_cur = correct_pair_flow_float(
+        prev, cur, FlowMethodConfig.quality("balanced", motion="wobble"), want_flow=True
+    )
     constant, wobble = _psnr(d["gs_f"], plain), _psnr(d["gs_f"], image)
     assert wobble > constant + 5.0, (wobble, constant)
     # The returned undistortion flows are the wobble model's: much closer to the simulator's exact ones.
     valid = d["flow_valid"][1]
     err, err_plain = (np.median(np.linalg.norm(f - d["flow"][1], axis=-1)[valid]) for f in (flow_cur, plain_flow))
     assert err < 0.5 * err_plain, (err, err_plain)
-    f01, f10, grey = estimate_flows(prev, cur, make_dis("fast", 3))
+    cfg = FlowMethodConfig.quality("balanced", motion="wobble")
+    flows = estimate_flows(prev, cur, cfg, dis_for(cfg))
+    f01, f10 = flows.full()
     grid = _grid(*f01.shape[:2])
-    fit = fit_wobble(f01, f10, grey, 1.0, fb=(fb_error(f01, f10, grid), fb_error(f10, f01, grid)))
+    fit = fit_wobble(f01, f10, flows.grey, 1.0, fb=(fb_error(f01, f10, grid), fb_error(f10, f01, grid)))
     assert fit.freq == pytest.approx(freq, abs=0.1)
 
 
@@ -235,7 +241,7 @@ def test_wobble_model_leaves_steady_motion_to_constant_velocity(rotation_pairs: 
     for pair in rotation_pairs:
         prev, cur = _u8(pair["rs"][0]), _u8(pair["rs"][1])
         plain = correct_pair_flow(prev, cur)
-        wobble = correct_pair_flow(prev, cur, FlowMethodConfig(motion="wobble"))
+        wobble = correct_pair_flow(prev, cur, FlowMethodConfig.quality("balanced", motion="wobble"))
         assert np.array_equal(plain.image, wobble.image)
 
 
@@ -251,7 +257,7 @@ def test_wobble_model_leaves_steady_motion_to_constant_velocity(rotation_pairs: 
 def test_wobble_output_contract_on_odd_and_tiny_sizes(size: tuple[int, int], cfg: dict) -> None:
     d = _vibrating_pair(12, 2.4, *size)
     prev, cur = _u8(d["rs"][0]), _u8(d["rs"][1])
-    out = correct_pair_flow(prev, cur, FlowMethodConfig(motion="wobble", **cfg), want_flow=True)
+    out = correct_pair_flow(prev, cur, FlowMethodConfig.quality("balanced", motion="wobble", **cfg), want_flow=True)
     assert out.image.shape == (size[1], size[0], 3) and out.image.dtype == np.uint8
     for flow in (out.flow_prev, out.flow_cur):
         assert flow.shape == (size[1], size[0], 2) and flow.dtype == np.float32 and np.isfinite(flow).all()

@@ -66,7 +66,7 @@ def test_untrained_network_reproduces_the_flow_method_exactly(pair: tuple[np.nda
     prev, cur = pair
     net = HybridNet()  # zero-initialised head
     c = HybridCorrector(net).correct_batch([prev], [cur], want_flow=True)[0]
-    ref = correct_pair_flow(prev, cur)
+    ref = correct_pair_flow(prev, cur, FlowMethodConfig.quality("legacy"))  # what the networks were trained on
     assert c.image.dtype == np.uint8 and np.array_equal(c.image, ref.image)
     assert np.array_equal(c.flow_cur, ref.flow_cur)
 

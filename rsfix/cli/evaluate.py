@@ -68,6 +68,9 @@ def eval_command(
             "--target", help="first or middle scanline (--pairs: gs_<target>.png; --synth-val: the pairs' target)."
         ),
     ] = "first",
+    quality: Annotated[
+        str, typer.Option("--quality", help="The flow methods' preset: fast, balanced, best or legacy.")
+    ] = "balanced",
     realism: Annotated[
         str,
         typer.Option(
@@ -141,6 +144,7 @@ def eval_command(
                     weights=files.get(name, weights if name == "auto" else None),
                     readout=readout,
                     target=target,
+                    quality=quality,
                     device=device,
                     precision=precision.value,
                 )

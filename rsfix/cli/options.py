@@ -23,6 +23,15 @@ class Target(str, Enum):
     middle = "middle"
 
 
+class Quality(str, Enum):
+    """The flow methods' speed/quality presets (rsfix.methods.flow.method.QUALITY_PRESETS)."""
+
+    fast = "fast"
+    balanced = "balanced"
+    best = "best"
+    legacy = "legacy"
+
+
 def _method_help() -> str:
     names = ", ".join(n for n in METHODS)
     return f"auto (the best measured for these options; today wobble) or one of {names}. See docs/cli.md."
@@ -59,6 +68,15 @@ TargetOpt = Annotated[
     typer.Option(
         "--target",
         help="Time of the output frame: first or middle scanline of the current frame (middle: flow methods only).",
+        rich_help_panel=P_METHOD,
+    ),
+]
+QualityOpt = Annotated[
+    Quality,
+    typer.Option(
+        "--quality",
+        help="Flow methods' preset: fast, balanced (default), best (slower, best measured), legacy (rsfix 0.1's); "
+        "see docs/flow-method.md.",
         rich_help_panel=P_METHOD,
     ),
 ]

@@ -56,6 +56,9 @@ class MethodOptions:
         device: ``auto``, ``cpu``, ``cuda``, ``cuda:N`` or ``mps``: where SUNet runs; the
             other methods run on the CPU, but an absent device is an error for every method.
         precision: ``auto``, ``fp32``, ``bf16`` or ``fp16`` (SUNet).
+        quality: the flow methods' speed/quality preset: ``fast``, ``balanced`` (default),
+            ``best``, or ``legacy`` (rsfix 0.1's flow method, bit for bit; what the hybrid's
+            network was trained on). See docs/flow-method.md, "Quality presets".
     """
 
     weights: Path | None = None
@@ -64,6 +67,7 @@ class MethodOptions:
     focal_px: float | None = None
     device: str = "auto"
     precision: str = "auto"
+    quality: str = "balanced"
 
     @property
     def learned_ok(self) -> bool:
@@ -186,9 +190,10 @@ def _flow_builder(motion: str) -> Callable[[MethodOptions], "Corrector"]:
         from rsfix.methods.flow import FlowCorrector, FlowMethodConfig
 
         try:
-            return FlowCorrector(
-                FlowMethodConfig(readout=o.readout, target=o.target, motion=motion, focal_px=o.focal_px)
+            cfg = FlowMethodConfig.quality(
+                o.quality, readout=o.readout, target=o.target, motion=motion, focal_px=o.focal_px
             )
+            return FlowCorrector(cfg)
         except ValueError as e:
             raise MethodError(str(e)) from None
 

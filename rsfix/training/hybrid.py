@@ -65,12 +65,13 @@ def build_cache(
     ``seed_base`` is given (then ``seed_base + i``).
     """
     from rsfix.data.synth import SynthConfig, render_pair, sample_seed
-    from rsfix.methods.flow.method import FlowMethodConfig, make_dis
+    from rsfix.methods.flow.method import dis_for
     from rsfix.methods.hybrid.corrector import flow_parts
 
     cfg = SynthConfig(width=width, height=height, motion=motion, textures=textures)
-    fcfg = FlowMethodConfig()
-    dis = make_dis(fcfg.preset, fcfg.patch_stride)
+    from rsfix.methods.hybrid.corrector import LEGACY as fcfg  # what the shipped networks were trained on
+
+    dis = dis_for(fcfg)
     keys = ("frames", "coords", "warped", "weights", "fused", "holes", "gt", "mask", "kind")
     out: dict[str, list[torch.Tensor]] = {k: [] for k in keys}
     chw = lambda a: torch.from_numpy(np.ascontiguousarray(a)).permute(2, 0, 1)  # noqa: E731

@@ -2,7 +2,10 @@
 
 No learned weights. For a pair of top-to-bottom RS frames (prev = frame 0, cur = frame 1):
 
-1. dense optical flow both ways with OpenCV DIS (F01: frame 0 -> 1, F10: frame 1 -> 0);
+1. dense optical flow both ways with OpenCV DIS (F01: frame 0 -> 1, F10: frame 1 -> 0), on a
+   copy downscaled to ``flow_max_side`` for large frames; with ``fill_px`` the vectors that
+   fail the forward-backward check are replaced by the normalised convolution of the
+   confident ones around them (:mod:`rsfix.methods.flow.fill`);
 2. every pixel moves at constant image velocity between its two capture times, which gives
    the forward displacement D_k of each frame to the target time tau (see ``timing``); with
    ``motion="wobble"`` a camera-rotation trajectory fitted to the pair corrects D_k where
@@ -20,14 +23,16 @@ docs/flow-method.md has the measurements behind each choice.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Sequence
 
 import cv2
 import numpy as np
 
 from rsfix.methods.base import Correction
+from rsfix.methods.flow.fill import fill_pair
 from rsfix.methods.flow.timing import check_readout, displacement_to_target, target_time
 from rsfix.methods.flow.wobble import fit_wobble, wobble_extra
 
@@ -57,7 +62,8 @@ class FlowMethodConfig:
         preset: DIS preset, ``ultrafast`` | ``fast`` | ``medium``.
         patch_stride: DIS patch stride in pixels (None: the preset's own; OpenCV's fast uses
             4). 3 with ``fast`` measured +2.2 dB for +30 % flow time (docs/flow-method.md).
-        consistency_px: forward-backward flow error (pixels) above which a pixel is treated
+        consistency_px: forward-backward flow error (pixels of the grid DIS ran on: the
+            frame, or its copy downscaled to ``flow_max_side``) above which a pixel is treated
             as occluded or mismatched and left to the other frame.
         target_frame: 1 (default): the target scanline belongs to ``cur``; 0: to ``prev``
             (how the video pipeline corrects a video's first frame, which has no predecessor).
@@ -66,6 +72,25 @@ class FlowMethodConfig:
             frequency, fitted to the pair, corrects the constant-velocity displacements
             (:mod:`rsfix.methods.flow.wobble`; 4-6x slower end to end at 640x480).
         focal_px: focal length in pixels for ``wobble`` (None: the frame width).
+        finest_scale: DIS finest pyramid level (0 = full resolution, 1 = half, ...; None:
+            the preset's own, 2 for ``ultrafast``/``fast``, i.e. the flow is estimated on a
+            quarter-resolution grid and upsampled). 1 is the ``best`` quality preset.
+        var_iters: DIS variational-refinement iterations per level (None: the preset's own,
+            0 / 5 / 5). 0 saves ~5 ms of DIS per 640x480 pair (the ``fast`` preset); with
+            ``fill_px`` it moved the synthetic sets by +-0.1 dB and the real pairs by -0.4 to
+            +2 dB, pair by pair (docs/flow-method.md).
+        fill_px: forward-backward error (pixels of the grid DIS ran on) at which a flow vector
+            keeps exp(-1) of its weight before unreliable vectors are replaced by the
+            confident flow around them (:mod:`rsfix.methods.flow.fill`); None: flows used as
+            DIS returns them (the method before quality presets).
+        flow_max_side: DIS runs on a copy of the frames downscaled so that their longest side
+            is at most this many pixels, and the flows are upsampled (None: full resolution).
+            At 1920x1080 a 1024 px flow scored 0.05-0.25 dB below a full-resolution one for
+            about half the end-to-end time (docs/flow-method.md).
+
+    ``FlowMethodConfig.quality(name, **overrides)`` builds one of ``QUALITY_PRESETS``
+    (``fast``, ``balanced`` = the defaults, ``best``, and ``legacy``: the method as it was
+    before these knobs, bit for bit).
     """
 
     readout: float = 1.0
@@ -76,6 +101,10 @@ class FlowMethodConfig:
     target_frame: int = 1
     motion: str = "constant"
     focal_px: float | None = None
+    finest_scale: int | None = None
+    var_iters: int | None = None
+    fill_px: float | None = 2.0
+    flow_max_side: int | None = 1024
 
     def __post_init__(self) -> None:
         check_readout(self.readout)
@@ -90,6 +119,28 @@ class FlowMethodConfig:
             raise ValueError(f"unknown motion model {self.motion!r}; choose one of: {', '.join(MOTION_MODELS)}")
         if self.focal_px is not None and not (np.isfinite(self.focal_px) and self.focal_px > 0):
             raise ValueError(f"focal_px must be a positive number of pixels or None, got {self.focal_px!r}")
+        for name in ("finest_scale", "var_iters"):
+            v = getattr(self, name)
+            if v is not None and (not isinstance(v, int) or isinstance(v, bool) or v < 0):
+                raise ValueError(f"{name} must be a non-negative integer or None, got {v!r}")
+        if self.fill_px is not None and not (np.isfinite(self.fill_px) and self.fill_px > 0):
+            raise ValueError(f"fill_px must be a positive number of pixels or None, got {self.fill_px!r}")
+        side = self.flow_max_side
+        if side is not None and (not isinstance(side, int) or side < DIS_MIN_SIDE):
+            raise ValueError(f"flow_max_side must be an integer >= {DIS_MIN_SIDE} or None, got {side!r}")
+
+    @classmethod
+    def quality(cls, name: str, **overrides: Any) -> "FlowMethodConfig":
+        """One of ``QUALITY_PRESETS`` (``fast``, ``balanced``, ``best``, ``legacy``), with any field overridden.
+
+        With ``motion="wobble"`` DIS always keeps its own variational refinement (``fast``
+        drops it otherwise): the shake fit needs the smoother flows (8 validation vibration
+        pairs at 320x240: 35.0 dB without it, 37.3 dB with it; legacy 37.0).
+        """
+        if name not in QUALITY_PRESETS:
+            raise ValueError(f"unknown quality preset {name!r}; choose one of: {', '.join(QUALITY_PRESETS)}")
+        motion = {"var_iters": None} if overrides.get("motion", "constant") != "constant" else {}
+        return cls(**{**QUALITY_PRESETS[name], **motion, **overrides})
 
     @property
     def method_name(self) -> str:
@@ -97,9 +148,32 @@ class FlowMethodConfig:
         return "flow" if self.motion == "constant" else self.motion
 
 
+# Speed/quality presets of the flow estimate (docs/flow-method.md, "Quality presets", has
+# their scores and timings). ``balanced`` equals the dataclass defaults; ``legacy`` is the
+# method before these knobs existed (DIS fast, stride 3, its own refinement, no densification,
+# full-resolution flow), kept so that old results can be reproduced and compared.
+QUALITY_PRESETS: dict[str, dict[str, Any]] = {
+    "fast": dict(preset="fast", patch_stride=3, finest_scale=None, var_iters=0, fill_px=2.0, flow_max_side=512),
+    "balanced": dict(preset="fast", patch_stride=3, finest_scale=None, var_iters=None, fill_px=2.0, flow_max_side=1024),
+    "best": dict(preset="fast", patch_stride=3, finest_scale=1, var_iters=None, fill_px=2.0, flow_max_side=1024),
+    "legacy": dict(preset="fast", patch_stride=3, finest_scale=None, var_iters=None, fill_px=None, flow_max_side=None),
+}
+
+
+def quality_name(cfg: FlowMethodConfig) -> str:
+    """The ``QUALITY_PRESETS`` name whose flow estimate ``cfg`` uses, or ``custom``."""
+    knobs = ("preset", "patch_stride", "finest_scale", "var_iters", "fill_px", "flow_max_side")
+    for name in QUALITY_PRESETS:
+        ref = FlowMethodConfig.quality(name, motion=cfg.motion)
+        if all(getattr(ref, k) == getattr(cfg, k) for k in knobs):
+            return name
+    return "custom"
+
+
 @dataclass
 class Timings:
-    """Milliseconds spent per stage of the last call (flow both ways, motion-model fit, warp, fuse)."""
+    """Milliseconds spent per stage of the last call (flow both ways, motion-model fit, warp
+    including the flow densification, fuse)."""
 
     flow_ms: float = 0.0
     motion_ms: float = 0.0
@@ -107,15 +181,27 @@ class Timings:
     fuse_ms: float = 0.0
 
 
-def make_dis(preset: str, patch_stride: int | None = None) -> cv2.DISOpticalFlow:
-    """A DIS optical-flow estimator at one of ``PRESETS``, optionally with another patch stride."""
+def make_dis(
+    preset: str, patch_stride: int | None = None, finest_scale: int | None = None, var_iters: int | None = None
+) -> cv2.DISOpticalFlow:
+    """A DIS optical-flow estimator at one of ``PRESETS``, optionally with another patch stride,
+    finest pyramid level or number of variational-refinement iterations (None: the preset's)."""
     if preset not in PRESETS:
         raise ValueError(f"unknown DIS preset {preset!r}; choose one of: {', '.join(PRESETS)}")
     dis = cv2.DISOpticalFlow_create(PRESETS[preset])
     if patch_stride is not None:
         # DIS requires stride <= patch size; clamp so that any preset accepts any stride.
         dis.setPatchStride(min(patch_stride, dis.getPatchSize()))
+    if finest_scale is not None:
+        dis.setFinestScale(finest_scale)
+    if var_iters is not None:
+        dis.setVariationalRefinementIterations(var_iters)
     return dis
+
+
+def dis_for(cfg: FlowMethodConfig) -> cv2.DISOpticalFlow:
+    """The DIS estimator ``cfg`` asks for (preset, stride, finest level, refinement iterations)."""
+    return make_dis(cfg.preset, cfg.patch_stride, cfg.finest_scale, cfg.var_iters)
 
 
 def _gray_pair(prev: np.ndarray, cur: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -153,10 +239,14 @@ def _dis_flow(dis: cv2.DISOpticalFlow, a: np.ndarray, b: np.ndarray) -> np.ndarr
     return np.ascontiguousarray(dis.calc(a, b, None)[:h, :w])
 
 
+@functools.lru_cache(maxsize=8)
 def _grid(h: int, w: int) -> np.ndarray:
-    """HxWx2 float32 pixel coordinates (x, y)."""
+    """HxWx2 float32 pixel coordinates (x, y), read-only (cached: a video has one frame size,
+    and rebuilding the full-resolution grid cost ~1-2 ms per call at 640x480)."""
     xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
-    return np.stack([xs, ys], axis=-1)
+    grid = np.stack([xs, ys], axis=-1)
+    grid.setflags(write=False)
+    return grid
 
 
 def _sample(field_: np.ndarray, coords: np.ndarray) -> np.ndarray:
@@ -201,6 +291,19 @@ def fb_error(f_ab: np.ndarray, f_ba: np.ndarray, grid: np.ndarray) -> np.ndarray
     return _norm(f_ab + back)
 
 
+def _fb_error_exact(f_ab: np.ndarray, f_ba: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """:func:`fb_error` with the length taken in numpy, bit-reproducible from call to call.
+
+    ``cv2.magnitude`` can round the last bit differently from one call to the next on the
+    same values (its SIMD path depends on where numpy placed the buffers; seen once torch is
+    imported). The hard thresholds of the fusion do not notice, but the densification's
+    confidence is a smooth function of the error, and the last bit would reach the flows.
+    """
+    d = f_ab + _sample(f_ba, grid + f_ab)
+    dx, dy = d[..., 0], d[..., 1]
+    return np.sqrt(dx * dx + dy * dy)
+
+
 def _inside(coords: np.ndarray, h: int, w: int) -> np.ndarray:
     """HxW bool: coordinates that fall within the frame."""
     x, y = coords[..., 0], coords[..., 1]
@@ -232,8 +335,8 @@ def _backward_maps(
     Args:
         f01, f10: hxwx2 float32 optical flows frame 0 -> 1 and 1 -> 0 in pixels of this grid.
         gamma, tau: readout fraction and target time (frame periods).
-        consistency_px: forward-backward threshold in full-resolution pixels.
-        frame_h: height of the full frame (to convert the threshold).
+        consistency_px: forward-backward threshold in pixels of the grid DIS ran on.
+        frame_h: height of the grid DIS ran on (to convert the threshold).
         extra: per frame an hxwx2 float32 displacement (pixels of this grid) added to the
             constant-velocity one before inversion, or None.
 
@@ -310,36 +413,69 @@ def warp_frames(
     tau: float,
     consistency_px: float,
     extra: Sequence[np.ndarray] | None = None,
-) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray, list[np.ndarray]]:
+    fill_per_row: float | None = None,
+) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray, list[np.ndarray], list[np.ndarray] | None]:
     """Warp both frames to tau (step 3 of the module docstring).
 
     Args:
-        prev, cur: HxWx3 uint8 RGB RS frames; f01, f10: HxWx2 float32 DIS flows between them.
+        prev, cur: HxWx3 uint8 RGB RS frames; f01, f10: hxwx2 float32 DIS flows between them,
+            on the frames' grid or a coarser one (pixels of their own grid).
         gamma, tau: readout fraction and target time (frame periods).
-        consistency_px: forward-backward threshold in pixels.
+        consistency_px: forward-backward threshold in pixels of the flows' grid.
         extra: per frame an HxWx2 float32 forward displacement (full-resolution pixels) added
             to the constant-velocity model's (the motion model's correction), or None.
+        fill_per_row: the densification's error scale (``fill_px``) divided by the height of
+            the grid DIS ran on (so that it converts to any grid), or None: no densification.
 
     Returns:
         per frame the HxWx4 uint8 RGBA warped frame, the hxw float32 fusion weights and the
-        hxw uint8 holes on the work grid (see :func:`_backward_maps`), and per frame the HxWx2
-        float32 absolute source coordinates (x, y) of the backward warp.
+        hxw uint8 holes on the work grid (see :func:`_backward_maps`), per frame the HxWx2
+        float32 absolute source coordinates (x, y) of the backward warp, and per flow the
+        work-grid change the densification made (None without it).
     """
     h, w = cur.shape[:2]
-    work = (max(1, round(w / WORK_SCALE)), max(1, round(h / WORK_SCALE)))
+    # The work grid is WORK_SCALE times coarser than the grid DIS ran on (the frame, or its
+    # copy downscaled to flow_max_side): the flow carries no finer detail than that grid.
+    fh, fw = f01.shape[:2]
+    work = (max(1, round(fw / WORK_SCALE)), max(1, round(fh / WORK_SCALE)))
     extra_work = None if extra is None else [_resize_flow(e, work) for e in extra]
-    back, weight, holes = _backward_maps(
-        _resize_flow(f01, work), _resize_flow(f10, work), gamma, tau, consistency_px, h, extra_work
-    )
+    g01, g10 = _resize_flow(f01, work), _resize_flow(f10, work)
+    fill_delta = None
+    if fill_per_row is not None:
+        # Densify on the work grid (the geometry's own resolution; 4x cheaper than full size).
+        grid_w = _grid(work[1], work[0])
+        fb01, fb10 = _fb_error_exact(g01, g10, grid_w), _fb_error_exact(g10, g01, grid_w)
+        n01, n10 = fill_pair(g01, g10, fb01, fb10, fill_per_row * work[1])
+        fill_delta = [n01 - g01, n10 - g10]
+        g01, g10 = n01, n10
+    back, weight, holes = _backward_maps(g01, g10, gamma, tau, consistency_px, fh, extra_work)
     grid = _grid(h, w)
     warped, coords = [], []
     for frame, b in zip((prev, cur), back):
         # uint8 RGBA: cv2.remap's 4-channel path is the fastest; rounding the interpolated
         # colours to 8 bits costs far less than the method's own error.
         rgba = cv2.cvtColor(frame, cv2.COLOR_RGB2RGBA)
-        coords.append(grid + _resize_flow(b, (w, h)))
+        coords.append(_upsample_coords(b, grid))
         warped.append(_sample(rgba, coords[-1]))
-    return warped, weight, holes, coords
+    return warped, weight, holes, coords, fill_delta
+
+
+def _upsample_coords(back: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """HxWx2 float32 absolute source coordinates ``grid + upsampled back`` from an hxwx2
+    backward displacement on a coarser grid (values in pixels of that grid).
+
+    Same values as ``grid + _resize_flow(back, (W, H))``; when both axes scale alike (any
+    frame whose work grid keeps its aspect ratio) one ``cv2.scaleAdd`` pass replaces numpy's
+    multiply and add (half the time of the full-resolution map at 640x480). With a
+    power-of-two ratio (640x480 -> 320x240) the product is exact, so the two paths agree
+    bit for bit.
+    """
+    h, w = grid.shape[:2]
+    bh, bw = back.shape[:2]
+    if w * bh != h * bw:
+        return grid + _resize_flow(back, (w, h))
+    up = cv2.resize(back, (w, h), interpolation=cv2.INTER_LINEAR)
+    return cv2.scaleAdd(up, w / bw, grid)
 
 
 def fuse_frames(
@@ -402,26 +538,64 @@ class FlowResult:
     parts: FlowParts | None = None
 
 
-def estimate_flows(
-    prev: np.ndarray, cur: np.ndarray, dis: cv2.DISOpticalFlow
-) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
-    """Step 1: DIS flows both ways between two HxWx3 uint8 RGB frames.
+@dataclass
+class PairFlows:
+    """DIS flows of one pair, on the grid DIS ran on (the frame, or a copy downscaled to
+    ``flow_max_side``).
 
-    Returns F01 (prev -> cur) and F10 (cur -> prev), each HxWx2 float32 (x, y) in pixels, and
-    the two HxW uint8 single-channel images DIS saw (see :func:`_gray_pair`).
+    Attributes:
+        grey: the two HxW uint8 full-resolution single-channel frames (:func:`_gray_pair`).
+        f01, f10: hxwx2 float32 flows frame 0 -> 1 and 1 -> 0, in pixels of their own grid.
+    """
+
+    grey: tuple[np.ndarray, np.ndarray]
+    f01: np.ndarray
+    f10: np.ndarray
+
+    def full(self) -> tuple[np.ndarray, np.ndarray]:
+        """Both flows at the frames' resolution (HxWx2 float32, full-resolution pixels)."""
+        h, w = self.grey[0].shape
+        if self.f01.shape[:2] == (h, w):
+            return self.f01, self.f10
+        return _resize_flow(self.f01, (w, h)), _resize_flow(self.f10, (w, h))
+
+
+def estimate_flows(prev: np.ndarray, cur: np.ndarray, cfg: FlowMethodConfig, dis: cv2.DISOpticalFlow) -> PairFlows:
+    """Step 1 without the densification: DIS flows both ways between two HxWx3 uint8 RGB frames.
+
+    Frames whose longest side exceeds ``cfg.flow_max_side`` are downscaled (area filter) for
+    DIS: at 1920x1080 a 1024 px flow scored 0.05-0.25 dB below a full-resolution one for
+    0.47x the end-to-end time (docs/flow-method.md, "Quality presets").
     """
     g0, g1 = _gray_pair(prev, cur)
-    return _dis_flow(dis, g0, g1), _dis_flow(dis, g1, g0), (g0, g1)
+    h, w = g0.shape
+    side = max(h, w)
+    if cfg.flow_max_side is None or side <= cfg.flow_max_side:
+        return PairFlows((g0, g1), _dis_flow(dis, g0, g1), _dis_flow(dis, g1, g0))
+    r = cfg.flow_max_side / side
+    size = (max(1, round(w * r)), max(1, round(h * r)))
+    a, b = (cv2.resize(g, size, interpolation=cv2.INTER_AREA) for g in (g0, g1))
+    return PairFlows((g0, g1), _dis_flow(dis, a, b), _dis_flow(dis, b, a))
 
 
 def undistortion_flows(
-    f01: np.ndarray, f10: np.ndarray, gamma: float, tau: float, extra: Sequence[np.ndarray] | None
+    flows: PairFlows,
+    fill_delta: Sequence[np.ndarray] | None,
+    extra: Sequence[np.ndarray] | None,
+    gamma: float,
+    tau: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The HxWx2 float32 undistortion flows of prev and cur: constant velocity plus ``extra``."""
-    flows = [displacement_to_target(f01, 0, gamma, tau), displacement_to_target(f10, 1, gamma, tau)]
+    """The HxWx2 float32 undistortion flows of prev and cur the warp used: the full-resolution
+    DIS flows (plus the densification's change, upsampled from the work grid) through the
+    constant-velocity model, plus the motion model's ``extra``."""
+    f01, f10 = flows.full()
+    if fill_delta is not None:
+        h, w = f01.shape[:2]
+        f01, f10 = (f + _resize_flow(d, (w, h)) for f, d in zip((f01, f10), fill_delta))
+    out = [displacement_to_target(f01, 0, gamma, tau), displacement_to_target(f10, 1, gamma, tau)]
     if extra is not None:
-        flows = [f + e for f, e in zip(flows, extra)]
-    return flows[0], flows[1]
+        out = [f + e for f, e in zip(out, extra)]
+    return out[0], out[1]
 
 
 def run_flow_method(
@@ -460,13 +634,18 @@ def run_flow_method(
     if gamma == 0.0:
         # Global shutter: each frame already is the frame at its own time; nothing moves.
         return _global_shutter(prev, cur, cfg.target_frame, want_flow, keep_parts)
-    dis = make_dis(cfg.preset, cfg.patch_stride) if dis is None else dis
+    dis = dis_for(cfg) if dis is None else dis
     t0 = time.perf_counter()
-    f01, f10, grey = estimate_flows(prev, cur, dis)
+    flows = estimate_flows(prev, cur, cfg, dis)
     t_flow = time.perf_counter()
-    extra = motion_extra(cfg, f01, f10, grey, gamma, tau)
+    # The motion model was fitted and tuned on the raw full-resolution DIS flows.
+    extra = motion_extra(cfg, *flows.full(), flows.grey, gamma, tau) if cfg.motion != "constant" else None
     t1 = time.perf_counter()
-    warped, weight, holes, coords = warp_frames(prev, cur, f01, f10, gamma, tau, cfg.consistency_px, extra)
+    # fill_px is in pixels of the grid DIS ran on; warp_frames rescales it to its work grid.
+    fill_per_row = None if cfg.fill_px is None else cfg.fill_px / flows.f01.shape[0]
+    warped, weight, holes, coords, fill_delta = warp_frames(
+        prev, cur, flows.f01, flows.f10, gamma, tau, cfg.consistency_px, extra, fill_per_row
+    )
     t2 = time.perf_counter()
     image, weights, holes = fuse_frames(warped, weight, holes)
     t3 = time.perf_counter()
@@ -475,7 +654,7 @@ def run_flow_method(
         timings.warp_ms, timings.fuse_ms = (t2 - t1) * 1e3, (t3 - t2) * 1e3
     if not want_flow:
         return FlowResult(image)
-    flow_prev, flow_cur = undistortion_flows(f01, f10, gamma, tau, extra)
+    flow_prev, flow_cur = undistortion_flows(flows, fill_delta, extra, gamma, tau)
     parts = None
     if keep_parts:
         parts = FlowParts(
@@ -512,7 +691,7 @@ def _global_shutter(
             _to_float(image),
             [_to_float(f) for f in (prev, cur)],
             [one * (target_frame == 0), one * (target_frame == 1)],
-            [grid, grid.copy()],
+            [grid.copy(), grid.copy()],
             np.zeros((h, w), bool),
             zeros,
             zeros.copy(),
@@ -549,10 +728,16 @@ class FlowCorrector:
     def __init__(self, cfg: FlowMethodConfig = FlowMethodConfig()) -> None:
         self.cfg = cfg
         self.name = cfg.method_name
-        self._dis = make_dis(cfg.preset, cfg.patch_stride)
+        self._dis = dis_for(cfg)
 
     def describe(self) -> dict[str, object]:
-        return {"method": self.name, "readout": self.cfg.readout, "target": self.cfg.target, "device": self.device}
+        return {
+            "method": self.name,
+            "quality": quality_name(self.cfg),
+            "readout": self.cfg.readout,
+            "target": self.cfg.target,
+            "device": self.device,
+        }
 
     def correct_batch(
         self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray], want_flow: bool = False

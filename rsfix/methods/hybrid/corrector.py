@@ -13,11 +13,14 @@ import numpy as np
 import torch
 
 from rsfix.methods.base import Correction
-from rsfix.methods.flow.method import FlowCorrector, FlowMethodConfig, FlowParts, make_dis, run_flow_method
+from rsfix.methods.flow.method import FlowCorrector, FlowMethodConfig, FlowParts, dis_for, run_flow_method
 from rsfix.methods.hybrid.model import HybridInputs, HybridNet, refine
 from rsfix.methods.registry import HYBRID_MODEL
 
 MODEL_NAME = HYBRID_MODEL  # the ``model`` metadata of its weights files
+# The hybrid networks were trained on the flow method as it was before the quality presets;
+# their inputs must come from the same one.
+LEGACY = FlowMethodConfig.quality("legacy")
 
 
 def inputs_from_parts(
@@ -85,7 +88,7 @@ class HybridCorrector:
     def __init__(
         self,
         net: HybridNet,
-        cfg: FlowMethodConfig = FlowMethodConfig(),
+        cfg: FlowMethodConfig = LEGACY,
         device: torch.device | str = "cpu",
         autocast_bf16: bool = False,
         weights: str | None = None,
@@ -97,7 +100,7 @@ class HybridCorrector:
         self.cfg = cfg
         self.device = torch.device(device)
         self.autocast_bf16 = autocast_bf16
-        self._dis = make_dis(cfg.preset, cfg.patch_stride)
+        self._dis = dis_for(cfg)
         self._flow = FlowCorrector(cfg)
 
     def describe(self) -> dict[str, Any]:
