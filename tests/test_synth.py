@@ -178,7 +178,7 @@ def test_motion_presets_and_ranges() -> None:
     with pytest.raises(ValueError, match="motion"):
         render_pair(0, SynthConfig(width=32, height=32, motion="wobbly"))
     # The CLI's --motion choices (rsfix synth, train, eval) are a copy; they must stay the simulator's.
-    from rsfix.cli.common import Motion as CliMotion
+    from rsfix.cli.common import MotionPreset as CliMotion
     from rsfix.data.synth import MOTIONS
 
     assert tuple(m.value for m in CliMotion) == MOTIONS

@@ -28,7 +28,7 @@ class Precision(str, Enum):
     fp16 = "fp16"
 
 
-class Motion(str, Enum):
+class MotionPreset(str, Enum):
     """Camera motion presets of the simulator (``rsfix.data.synth.MOTIONS``; kept as a copy here
     so that the CLI starts without importing the simulator, and tested to match)."""
 

@@ -46,13 +46,12 @@ from rsfix.cli.options import (
     WeightsOpt,
 )
 from rsfix.pipeline.scan import Scan
+from rsfix.video.reader import STDIO
 
 if TYPE_CHECKING:
     from rsfix.methods.base import Corrector
     from rsfix.methods.registry import MethodOptions
     from rsfix.pipeline.job import Job, JobOptions
-
-STDIO = "-"
 
 
 @dataclass

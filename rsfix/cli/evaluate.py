@@ -9,7 +9,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from rsfix.cli.common import Motion, Precision, UserError, cli_errors
+from rsfix.cli.common import MotionPreset, Precision, UserError, cli_errors
 from rsfix.methods.registry import HYBRID_WEIGHTS_NAME, method_names
 
 # The registry's methods and the do-nothing baseline.
@@ -84,7 +84,7 @@ def eval_command(
     synth_val: Annotated[
         int, typer.Option(help="Render N held-out simulator pairs (textures='val', unseen seeds).")
     ] = 0,
-    motion: Annotated[Motion, typer.Option(help="Camera motion of --synth-val pairs.")] = Motion.smooth,
+    motion: Annotated[MotionPreset, typer.Option(help="Camera motion of --synth-val pairs.")] = MotionPreset.smooth,
     synth_width: Annotated[int, typer.Option(help="Width of --synth-val pairs.")] = 320,
     synth_height: Annotated[int, typer.Option(help="Height of --synth-val pairs.")] = 240,
     readout: Annotated[

@@ -28,8 +28,8 @@ from rsfix.cli.common import UserError
 from rsfix.pipeline.job import Job
 from rsfix.pipeline.sinks import frame_name, has_frame_pattern, pattern_regex
 from rsfix.video.images import IMAGE_EXTENSIONS as IMAGE_SUFFIXES
+from rsfix.video.reader import STDIO
 
-STDIO = "-"
 VIDEO_SUFFIXES = frozenset({".mp4", ".mkv", ".mov", ".avi", ".webm", ".m4v", ".y4m", ".ts", ".mxf", ".nut"})
 # Suffixes the writer can produce (a y4m cannot hold an encoded stream: its outputs become .mp4).
 OUTPUT_SUFFIXES = VIDEO_SUFFIXES - {".y4m"}

@@ -18,9 +18,9 @@ from typing import Annotated, Any
 
 import typer
 
-from rsfix.cli.common import Motion, fail
+from rsfix.cli.common import MotionPreset, fail
 
-MOTION_CHOICES = tuple(m.value for m in Motion)
+MOTION_CHOICES = tuple(m.value for m in MotionPreset)
 SCENE_CHOICES = ("planes", "plane")
 TEXTURE_CHOICES = ("train", "val", "procedural", "all")
 REALISM_CHOICES = ("clean", "driving", "handheld")

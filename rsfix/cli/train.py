@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from rsfix.cli.common import Motion, Precision, UserError, cli_errors
+from rsfix.cli.common import MotionPreset, Precision, UserError, cli_errors
 
 DATA = "Data"
 OPT = "Optimisation"
@@ -43,8 +43,8 @@ def train_command(
         int, typer.Option(help="Render height of --synth pairs (multiple of 16).", rich_help_panel=DATA)
     ] = 240,
     motion: Annotated[
-        Motion, typer.Option(help="Camera motion of --synth pairs.", rich_help_panel=DATA)
-    ] = Motion.mixed,
+        MotionPreset, typer.Option(help="Camera motion of --synth pairs.", rich_help_panel=DATA)
+    ] = MotionPreset.mixed,
     gamma: Annotated[
         float, typer.Option(help="Readout time / frame period of --synth pairs.", rich_help_panel=DATA)
     ] = 1.0,
