@@ -36,6 +36,7 @@ __all__ = [
 
 _LAZY = {
     "build_corrector": "rsfix.methods.registry",
+    "estimate_readout": "rsfix.methods.flow.readout",
     "method_names": "rsfix.methods.registry",
     "load_model": "rsfix.methods.sunet.predictor",
     "SUNetPredictor": "rsfix.methods.sunet.predictor",

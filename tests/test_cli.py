@@ -520,3 +520,20 @@ def test_quality_presets_are_chosen_and_reported(clips: dict[str, Path], tmp_pat
         outs[q] = decode(tmp_path / f"{q}.mkv")[0]
     assert any(not np.array_equal(a, b) for a, b in zip(outs["fast"], outs["best"]))
     assert invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "x.mkv"), "--quality", "ultra").exit_code == 2
+
+
+def test_readout_in_milliseconds_follows_the_frame_rate(clips: dict[str, Path], tmp_path: Path) -> None:
+    r = invoke(
+        "correct", str(clips["silent"]), "-o", str(tmp_path / "ms.mkv"), "-m", "flow", "--readout", "24ms", "--json"
+    )
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["readout"] == pytest.approx(0.024 * 30000 / 1001)  # 24 ms of a 33.4 ms period
+    line = one_error_line(invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "x.mkv"), "--readout", "40ms"))
+    assert "longer than the frame period" in line and not (tmp_path / "x.mkv").exists()
+    assert "--readout" in one_error_line(
+        invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "x.mkv"), "--readout", "fast")
+    )
+    line = one_error_line(
+        invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "x.mkv"), "-m", "sunet", "--readout", "20ms")
+    )
+    assert "readout 1.0" in line

@@ -21,7 +21,9 @@ runner = CliRunner()
 
 
 def correct(src: Path, dst: Path, *extra: str) -> dict:
-    r = runner.invoke(app, ["correct", str(src), "-o", str(dst), "--method", "flow", "--json", *extra])
+    # A fixed readout: these clips are about tracks and tags, not about estimating it.
+    readout = [] if "--readout" in extra else ["--readout", "1"]
+    r = runner.invoke(app, ["correct", str(src), "-o", str(dst), "--method", "flow", "--json", *readout, *extra])
     assert r.exit_code == 0, r.output
     return json.loads(r.stdout)
 

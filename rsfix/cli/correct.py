@@ -50,6 +50,7 @@ from rsfix.video.reader import STDIO
 
 if TYPE_CHECKING:
     from rsfix.methods.base import Corrector
+    from rsfix.methods.readout import ReadoutSpec
     from rsfix.methods.registry import MethodOptions
     from rsfix.pipeline.job import Job, JobOptions
 
@@ -62,6 +63,7 @@ class Settings:
     method: str
     options: "MethodOptions"
     job: "JobOptions"
+    readout: "ReadoutSpec | None" = None  # auto or milliseconds: resolved per input (else options.readout)
     batch_size: str = "auto"
     threads: int = 0
     as_json: bool = False
@@ -73,7 +75,7 @@ class Settings:
 def _settings(
     method: Method,
     weights: Path | None,
-    readout: float,
+    readout: str,
     target: Target,
     focal_px: float | None,
     device: str,
@@ -93,9 +95,16 @@ def _settings(
     allow_truncated: bool = False,
     encoding: Any = None,
 ) -> Settings:
+    from rsfix.methods.readout import ReadoutSpec, parse_readout
     from rsfix.methods.registry import MethodOptions
     from rsfix.pipeline.job import JobOptions
     from rsfix.pipeline.sinks import Encoding
+
+    try:
+        parsed = parse_readout(readout)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    spec = parsed if isinstance(parsed, ReadoutSpec) else None
 
     rate = None
     if fps is not None:
@@ -105,7 +114,7 @@ def _settings(
             raise UserError(f"--fps must be a number or a fraction like 30000/1001, got {fps!r}") from None
     options = MethodOptions(
         weights=weights,
-        readout=readout,
+        readout=1.0 if spec is not None else parsed,
         target=target.value,
         focal_px=focal_px,
         device=device,
@@ -119,33 +128,88 @@ def _settings(
         allow_truncated=allow_truncated,
         raw_flow=raw_flow,
         scan=Scan(scan),
+        lookahead=spec.lookahead if spec is not None else 0,
     )
-    return Settings(method.value, options, job, batch_size, threads, as_json, quiet, progress, keep_going)
+    return Settings(
+        method.value,
+        options,
+        job,
+        readout=spec,
+        batch_size=batch_size,
+        threads=threads,
+        as_json=as_json,
+        quiet=quiet,
+        progress=progress,
+        keep_going=keep_going,
+    )
 
 
-def build(s: Settings) -> tuple["Corrector", dict[str, Any], int]:
-    """The corrector, its description for the summary, and the batch size (UserError on failure)."""
+def build(s: Settings) -> tuple[Any, int, list[str]]:
+    """The corrector (or, for ``--readout auto`` / ``NNms``, a builder that makes one per input
+    from its first frames), the batch size and notes for every summary; UserError on failure."""
+    batch = _batch_size(s.batch_size)
+    # With --readout auto / NNms the readout is resolved per input; a method that cannot run
+    # at all still fails here, before any input is read.
+    corrector = _build_one(s, 1.0 if s.readout is not None else s.options.readout)
+    from rsfix.methods.registry import METHODS
+
+    _set_threads(s.threads, METHODS[corrector.name].learned)
+    if s.readout is not None:
+        if not METHODS[corrector.name].learned:
+            return _per_input(s), batch or 1, []
+        if s.readout.ms is not None:
+            raise UserError(
+                f"{corrector.name} is trained for readout 1.0 only; a readout in ms is for the flow methods"
+            )
+        notes = [f"{corrector.name} is trained for readout 1.0: --readout auto uses 1.0"]
+    else:
+        notes = []
+    if batch is None:
+        # On CPU one pair already keeps both cores busy (measured: larger batches gain nothing).
+        batch = 8 if str(corrector.device).startswith(("cuda", "mps")) else 1
+    return corrector, batch, notes
+
+
+def _set_threads(requested: int, learned: bool) -> None:
+    """CPU threads of OpenCV and PyTorch: ``--threads N`` sets both; by default OpenCV gets the
+    cores other processes leave free, and PyTorch as many for a learned method but one for the
+    flow methods, whose small torch steps (the wobble fit) ran 3x slower with two threads
+    beside the pipeline's decode, encode and OpenCV threads (docs/performance.md, "Threads")."""
     import cv2
     import torch
 
     from rsfix.methods.device import free_cores
+
+    free = requested or free_cores()
+    cv2.setNumThreads(free)
+    torch.set_num_threads(requested or (free if learned else 1))
+
+
+def _build_one(s: Settings, readout: float) -> "Corrector":
+    from dataclasses import replace
+
     from rsfix.methods.registry import MethodError, build_corrector
 
-    # --threads 0: the cores other processes leave free. Two compute threads on two cores
-    # that other jobs also use spin against each other (docs/performance.md, "Threads").
-    threads = s.threads or free_cores()
-    torch.set_num_threads(threads)
-    cv2.setNumThreads(threads)
-    batch = _batch_size(s.batch_size)
     try:
-        corrector = build_corrector(s.method, **vars(s.options))
+        return build_corrector(s.method, **vars(replace(s.options, readout=readout)))
     except MethodError as e:
         raise UserError(str(e)) from None
-    device = str(corrector.device)
-    if batch is None:
-        # On CPU one pair already keeps both cores busy (measured: larger batches gain nothing).
-        batch = 8 if device.startswith(("cuda", "mps")) else 1
-    return corrector, corrector.describe(), batch
+
+
+def _per_input(s: Settings) -> Any:
+    """A :data:`rsfix.pipeline.job.CorrectorFor` that resolves ``--readout`` for each input."""
+    from rsfix.methods.readout import resolve_readout
+    from rsfix.pipeline.scan import to_top_to_bottom
+
+    def make(head: Any, info: Any) -> tuple["Corrector", list[str]]:
+        frames = [to_top_to_bottom(f, s.job.scan) for f in head]
+        try:
+            value, notes = resolve_readout(s.readout, frames, info.fps)  # type: ignore[arg-type]
+        except ValueError as e:
+            raise UserError(str(e)) from None
+        return _build_one(s, value), notes
+
+    return make
 
 
 def _batch_size(text: str) -> int | None:
@@ -173,8 +237,9 @@ def _check_terminals(jobs: list["Job"]) -> None:
         )
 
 
-def _run_one(job: "Job", corrector: "Corrector", s: Settings, batch: int) -> Any:
-    """Correct one job; UserError with one line for anything wrong with its input or output."""
+def _run_one(job: "Job", corrector: Any, s: Settings, batch: int) -> tuple[Any, "Corrector"]:
+    """Correct one job (stats, the corrector that ran); UserError with one line for anything
+    wrong with its input or output."""
     from dataclasses import replace
 
     from rsfix.pipeline.job import correct_job
@@ -200,7 +265,7 @@ def run_jobs(jobs: list["Job"], s: Settings, single: bool) -> None:
 
     _check_terminals(jobs)
     summaries: list[dict[str, Any]] = []
-    built: tuple["Corrector", dict[str, Any], int] | None = None
+    built: tuple[Any, int, list[str]] | None = None
     for job in jobs:
         if job.skip is not None:
             summaries.append(report.skipped(job))
@@ -209,8 +274,10 @@ def run_jobs(jobs: list["Job"], s: Settings, single: bool) -> None:
             if job.error is not None:
                 raise UserError(job.error)
             built = built or build(s)
-            corrector, desc, batch = built
-            summaries.append(report.job_summary(job, _run_one(job, corrector, s, batch), desc, batch))
+            runner, batch, notes = built
+            stats, corrector = _run_one(job, runner, s, batch)
+            stats.notes[:0] = notes
+            summaries.append(report.job_summary(job, stats, corrector.describe(), batch))
         except UserError as e:
             if single:
                 raise
@@ -266,7 +333,7 @@ def correct(
     method: MethodOpt = Method.auto,
     weights: WeightsOpt = None,
     scan: ScanOpt = Scan.top_to_bottom,
-    readout: ReadoutOpt = 1.0,
+    readout: ReadoutOpt = "auto",
     target: TargetOpt = Target.first,
     focal_px: FocalOpt = None,
     quality: QualityOpt = Quality.balanced,
@@ -387,7 +454,7 @@ def frames(
     method: MethodOpt = Method.auto,
     weights: WeightsOpt = None,
     scan: ScanOpt = Scan.top_to_bottom,
-    readout: ReadoutOpt = 1.0,
+    readout: ReadoutOpt = "auto",
     target: TargetOpt = Target.first,
     focal_px: FocalOpt = None,
     quality: QualityOpt = Quality.balanced,

@@ -56,10 +56,11 @@ ScanOpt = Annotated[
     ),
 ]
 ReadoutOpt = Annotated[
-    float,
+    str,
     typer.Option(
         "--readout",
-        help="Readout time as a fraction of the frame period, 0 <= r <= 1 (flow methods; SUNet is trained for 1.0).",
+        help="Sensor readout time: auto (default: estimated from the first 60 frames; 1 with a note where the motion "
+        "cannot tell), a fraction of the frame period (0-1), or milliseconds (24ms). Flow methods; SUNet keeps 1.0.",
         rich_help_panel=P_METHOD,
     ),
 ]

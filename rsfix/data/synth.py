@@ -827,6 +827,14 @@ def render_sequence(
     return result
 
 
+def render_rs_frames(seed: int, cfg: SynthConfig, n_frames: int, motion: Motion | None = None) -> list[np.ndarray]:
+    """Only the RS frames of :func:`render_sequence` (same scene, motion and world frame), as
+    HxWx3 uint8 RGB, about 3x faster: for evaluations that need no ground truth (e.g. readout
+    estimation). Clean presets only (a realistic preset's degradations are not applied)."""
+    camera, planes, _ = _setup(seed, cfg, motion, t_ref=(n_frames - 1) / 2.0)
+    return [np.clip(render_rs(camera, planes, k).image * 255.0 + 0.5, 0, 255).astype(np.uint8) for k in range(n_frames)]
+
+
 def sample_seed(seed: int, index: int) -> int:
     """The simulator seed of item ``index`` (sample or sequence) of a run seeded ``seed``
     (well mixed, 31 bits, so nearby seeds and indices give unrelated scenes)."""

@@ -7,10 +7,11 @@ measures its own busy time, so the summary can show where the time went.
 
 from __future__ import annotations
 
+import itertools
 import json
 import sys
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
@@ -211,6 +212,24 @@ def run_job(
     return stats
 
 
+# Builds the corrector of one input from its first frames (``lookahead`` of them, in sensor
+# orientation) and its VideoInfo, e.g. once its readout is estimated; returns the corrector and
+# notes for the user.
+CorrectorFor = Callable[[Sequence[np.ndarray], Any], tuple[Corrector, list[str]]]
+LOOKAHEAD_BYTES = 512 << 20
+
+
+def look_ahead(frames: Iterable[np.ndarray], n: int) -> tuple[list[np.ndarray], Iterator[np.ndarray]]:
+    """The first ``n`` frames (fewer if the input is shorter), and an iterator over all of them.
+
+    Memory: the ``n`` frames are held until they are consumed again (a bounded look-ahead,
+    which also works on a pipe that cannot be read twice).
+    """
+    it = iter(frames)
+    head = list(itertools.islice(it, n))
+    return head, itertools.chain(head, it)
+
+
 @dataclass(frozen=True)
 class JobOptions:
     """How :func:`correct_job` runs: ``overwrite`` existing outputs (only this job's names),
@@ -224,17 +243,21 @@ class JobOptions:
     raw_flow: bool = False
     batch_size: int = 1
     scan: Scan = Scan.top_to_bottom
+    lookahead: int = 0  # frames a CorrectorFor sees before the corrector exists
 
 
 def correct_job(
     job: Job,
-    corrector: Corrector,
+    corrector: Corrector | CorrectorFor,
     options: JobOptions = JobOptions(),
     progress: Callable[[int | None, str], Any] | None = None,
-) -> JobStats:
-    """Correct the input of ``job`` into its output(s), atomically.
+) -> tuple[JobStats, Corrector]:
+    """Correct the input of ``job`` into its output(s), atomically; returns the stats and the
+    corrector that ran.
 
-    ``progress(total_frames, label)`` makes a progress object (``update(n)``, ``close()``).
+    ``corrector``: a Corrector, or a :data:`CorrectorFor` that builds one from the input's
+    first ``options.lookahead`` frames (its notes go into the stats). ``progress(total_frames,
+    label)`` makes a progress object (``update(n)``, ``close()``).
     Raises :class:`rsfix.video.VideoError` (including a truncated input without
     ``allow_truncated``) and :class:`rsfix.pipeline.stream.SequenceTooShortError`; whatever is
     raised, even Ctrl-C, nothing is left under the final names.
@@ -253,12 +276,19 @@ def correct_job(
             flows = FlowExporter(job.flow_dir, raw=options.raw_flow, overwrite=options.overwrite)
         bar = progress(reader.info.frames, Path(job.src).name if job.src != STDIO else "stdin") if progress else None
         stem = (lambda i: Path(names[i]).stem) if names else (lambda i: f"{i:06d}")
-        frames = TruncationGuard(reader, options.allow_truncated)
+        guard = TruncationGuard(reader, options.allow_truncated)
+        frames: Iterable[np.ndarray] = guard
+        notes: list[str] = []
+        if not hasattr(corrector, "correct_batch"):
+            # Bounded in memory too: at most LOOKAHEAD_BYTES of decoded frames wait.
+            n = min(options.lookahead, max(2, LOOKAHEAD_BYTES // (3 * reader.info.width * reader.info.height)))
+            head, frames = look_ahead(guard, n)
+            corrector, notes = corrector(head, reader.info)  # type: ignore[operator]
         try:
             stats = run_job(
                 frames,
                 sink,
-                corrector,
+                corrector,  # type: ignore[arg-type]
                 names=stem,
                 batch_size=options.batch_size,
                 scan=options.scan,
@@ -268,9 +298,10 @@ def correct_job(
         finally:
             if bar is not None:
                 bar.close()
+        stats.notes[:0] = notes
         stats.notes.extend(getattr(sink, "notes", []))
-        stats.notes.extend(frames.notes)
-        return stats
+        stats.notes.extend(guard.notes)
+        return stats, corrector  # type: ignore[return-value]
     finally:
         if sys.exc_info()[0] is not None:
             # run_job aborts both on failure; this covers one (or a signal) before it starts.

@@ -1,0 +1,531 @@
+"""Estimate a video's rolling-shutter readout time from its own footage (``--readout auto``).
+
+Timing (as in :mod:`rsfix.methods.flow.timing`): row y of frame k (H rows, top to bottom) is
+read at ``t = k + gamma * y / H`` frame periods; gamma in [0, 1] is the readout time. This
+module estimates gamma from a short run of consecutive frames, or says it cannot.
+
+What the footage says about gamma
+---------------------------------
+Write the camera's image-space trajectory per rotation axis as S(t). The flow of a row band
+at height u = y / H between frames k and k + 1 is, to first order, the increment
+
+    D_k(u) = S(k + 1 + gamma u') - S(k + gamma u),        u' = u + dy / H (the matched row),
+
+so the bands of one pair sample the trajectory at times spread over gamma of a frame period.
+How D changes along the rows is tied to how it changes from pair to pair: for a smooth motion
+D_k(u) ~ S'(k + 1/2 + gamma u), whose row derivative is gamma times its pair derivative.
+Consequences that shape the design (checked on the simulator, docs in benchmarks/readout.py):
+
+* A constant velocity (steady pan) gives the same D for every row and pair whatever gamma:
+  nothing to measure. A single pair cannot separate gamma from the shake's frequency either
+  (D(u) of one pair is fitted by any gamma with a rescaled frequency), so at least a few pairs
+  are needed; the estimate comes from acceleration and shake that change from pair to pair.
+* A sinusoidal shake of f cycles per frame and readout gamma gives exactly the same video as
+  f + m cycles and readout gamma f / (f + m) (m an integer; the frames sample the shake once
+  per period, the rows pin f * gamma). A single-frequency shake is therefore ambiguous in
+  principle; several axes shaking at different frequencies, or acceleration, lift it. The
+  estimator resolves what stays ambiguous by preferring the lowest-frequency explanation
+  (the largest gamma) and frequencies up to ``MAX_FREQ`` cycles per frame.
+* A flexible trajectory model fits measurement noise more easily at some gammas than at
+  others (a spline explains smooth row patterns of noise best at gamma = 1, high-frequency
+  sinusoids explain frame-to-frame noise best at small gamma), which biases any fit-quality
+  criterion on noise-only footage. The model is therefore kept small and of the same size
+  for every gamma (a cubic polynomial and ``N_SINES`` sinusoids per axis), frequencies too
+  close to whole cycles per frame (invisible in frame-to-frame flow, where they act as free
+  row-pattern terms) are excluded, and the decision uses a paired test across blocks of
+  pairs rather than absolute costs.
+
+Algorithm (``estimate_readout``)
+--------------------------------
+1. Frames are projected on their principal colour axis and downscaled to at most
+   ``WORK_WIDTH`` columns. DIS optical flow (``medium`` preset) both ways per consecutive pair;
+   the backward flow only serves a forward-backward check.
+2. Per pair, the forward flow of each of ``~20`` row bands is fitted robustly (Cauchy IRLS,
+   pixels failing the check or leaving the frame dropped) with a small camera rotation
+   (pitch, yaw, roll; pinhole, focal = frame width unless told): one 3-vector increment per
+   band, its row time and its matched row. Foreground objects and independent motion are
+   outliers of this fit; what is left of parallax behaves as measurement noise.
+3. For every candidate gamma on a grid: per axis, the increments are fitted with
+   S(t) = cubic polynomial + greedy choice of ``N_SINES`` sinusoids (frequency scanned over
+   ``FREQS_ALL``, up to ``MAX_FREQ``), then refined by IRLS. The cost of a pair is its robust (Cauchy) residual in
+   noise units.
+4. A candidate is *excluded* when its cost exceeds the best one's significantly: paired
+   t-test over blocks of ``BLOCK`` consecutive pairs, t > ``T_CRIT``. Among the local minima
+   of the profile that are not excluded, the value is the largest gamma (lowest frequency);
+   the interval is the run of non-excluded grid points around it. An interval wider than
+   ``MAX_WIDTH`` means "cannot tell" (value None, with a one-line reason).
+
+Cost, one core (Xeon Sapphire Rapids, shared): 60 frames of 640x480 take about 2.7 s (1.8 s
+downscaling, DIS and band fits; 0.9 s trajectory fits); 30 frames of 320x240 about 1 s.
+
+Validation (``benchmarks/readout.py``, simulator clips, readouts 0.3-1.0): every value
+returned for shake of 0.1-0.9 cycles per frame (one frequency) or 0.5-2 cycles per frame
+(one per axis) was within 0.02 of the truth; 4 of 80 such clips got "cannot tell" (slow or
+nearly whole-cycle shake). Steady pans and smooth accelerating motion: always "cannot tell".
+A one-frequency shake above ~2 cycles per frame gets its slower alias (see above).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import cv2
+import numpy as np
+
+from rsfix.methods.flow.method import _dis_flow, make_dis
+
+WORK_WIDTH = 320  # columns the flows are computed on (frames are downscaled to it)
+DIS_PRESET = "medium"  # measured: half the band error of "fast" (row patterns 3 % vs 7 % too weak)
+GRID_STEP = 4  # pixels between sampled flow points on the work grid
+BAND_ROWS = 3  # grid rows per band (12 work pixels: 20 bands at 240 rows)
+CAUCHY_PX = 1.0  # Cauchy scale of the per-band rotation fit, work pixels
+FB_PX = 1.0  # forward-backward error above which a flow point is dropped, work pixels
+MIN_BAND_WEIGHT = 0.2  # bands with fewer inliers (share of points) are dropped
+
+MAX_FREQ = 2.5  # highest shake frequency modelled, cycles per frame period
+FREQ_STEP = 0.02
+MIN_GAIN = 0.3  # frequencies whose frame-to-frame gain 2 |sin(pi f)| is lower are excluded
+FREQS_ALL = np.arange(0.04, MAX_FREQ + 1e-9, FREQ_STEP)  # frequency grid, cycles per frame period
+N_SINES = 3  # sinusoids per axis
+IRLS_ITERS = 2
+CAUCHY_NOISE = 2.0  # Cauchy scale of the trajectory residuals, in noise standard deviations
+
+GAMMAS = np.round(np.arange(0.0, 1.0 + 1e-9, 0.05), 4)  # coarse grid; minima are refined to REFINE_STEP
+REFINE_STEP = 0.01
+BLOCK = 3  # consecutive pairs per block of the paired test
+T_CRIT = 3.0
+MAX_WIDTH = 0.12  # widest interval still reported as a value
+MIN_PAIRS = 6
+SHAKE_PX = 0.1  # detrended frame-to-frame motion (work pixels, RMS) below which the motion counts as smooth
+
+
+@dataclass(frozen=True)
+class ReadoutEstimate:
+    """The outcome of :func:`estimate_readout`.
+
+    Attributes:
+        value: the readout gamma in [0, 1] (fraction of the frame period), or None when the
+            footage cannot tell it.
+        interval: (lo, hi), the readouts that fit about as well as ``value`` (the run of
+            candidates the paired test does not exclude around it); (0, 1) when nothing is known.
+        reason: one human-readable line (why None, or what the value rests on).
+        alternatives: other readouts that fit as well but need a higher shake frequency
+            (aliases of a single-frequency shake); the value prefers the largest.
+        n_pairs: frame pairs used.
+        profile: [G, 2] float64 (candidate gamma, t statistic against the best) for diagnostics.
+    """
+
+    value: float | None
+    interval: tuple[float, float]
+    reason: str
+    alternatives: tuple[float, ...] = ()
+    n_pairs: int = 0
+    profile: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
+
+
+@dataclass
+class BandObservations:
+    """Per-band rotation increments of consecutive frame pairs (forward direction).
+
+    Attributes:
+        delta: [P, B, 3] float64 rotation increment (pitch, yaw, roll), rad, from frame k to
+            k + 1, fitted to band b of pair k.
+        y_own: [P, B] band centre row in frame k, as a fraction of the height.
+        y_other: [P, B] the row the band lands on in frame k + 1 (fraction of the height).
+        weight: [P, B] inlier share of the band's points in [0, 1] (0: band unusable).
+        height: rows of the work frames.
+        focal: focal length used by the band fits, work pixels.
+    """
+
+    delta: np.ndarray
+    y_own: np.ndarray
+    y_other: np.ndarray
+    weight: np.ndarray
+    height: int
+    focal: float
+
+
+def _work_frames(frames: Sequence[np.ndarray], width: int) -> list[np.ndarray]:
+    """HxWx3 uint8 RGB frames -> single-channel uint8 work frames of at most ``width`` columns.
+
+    One principal-colour projection for all frames (as ``correct._gray_pair`` does per pair:
+    plain luma misses isoluminant edges), stretched to 8 bits, then INTER_AREA downscaling.
+    """
+    picks = frames[:: max(1, len(frames) // 8)]
+    sample = np.concatenate([f[::16, ::16].reshape(-1, 3) for f in picks]).astype(np.float32)
+    axis = np.linalg.eigh(np.cov(sample, rowvar=False))[1][:, -1]
+    axis = axis if axis.sum() >= 0 else -axis
+    proj = sample @ axis
+    lo, hi = float(np.percentile(proj, 0.5)), float(np.percentile(proj, 99.5))
+    scale = 255.0 / max(hi - lo, 1e-6)
+    mat = np.concatenate([(axis * scale).reshape(1, 3), np.array([[-lo * scale]])], axis=1).astype(np.float32)
+    h, w = frames[0].shape[:2]
+    s = min(1.0, width / w)
+    size = (max(32, round(w * s)), max(32, round(h * s)))
+    out = []
+    for f in frames:
+        g = cv2.transform(np.ascontiguousarray(f), mat)
+        out.append(cv2.resize(g, size, interpolation=cv2.INTER_AREA) if size != (w, h) else g)
+    return out
+
+
+def _band_rotations(flow: np.ndarray, back: np.ndarray, focal: float) -> tuple[np.ndarray, ...]:
+    """Robust small-rotation fit of each row band of one forward flow field.
+
+    A camera rotating by a small vector (dx, dy, dz) (pitch, yaw, roll; rad) moves the pixel at
+    normalised coordinates (x, y) = ((px - cx) / f, (py - cy) / f) by
+
+        u / f = dx x y - dy (1 + x^2) + dz y,     v / f = dx (1 + y^2) - dy x y - dz x,
+
+    linear in the rotation, so each band is a 3-parameter weighted least-squares problem,
+    solved for all bands at once with Cauchy IRLS weights (foreground and moving objects get
+    small weights). Points that fail the forward-backward check or leave the frame are dropped.
+
+    Args:
+        flow, back: hxwx2 float32 forward flow (frame k -> k + 1) and backward flow, work pixels.
+        focal: focal length in work pixels.
+
+    Returns:
+        delta [B, 3] float64 (rad), band centre row [B] (work pixels), inlier-weighted mean
+        vertical flow [B] (pixels) and inlier share [B] in [0, 1].
+    """
+    h, w = flow.shape[:2]
+    ys = np.arange(GRID_STEP // 2, h, GRID_STEP)
+    xs = np.arange(GRID_STEP // 2, w, GRID_STEP)
+    nb = len(ys) // BAND_ROWS
+    ys = ys[: nb * BAND_ROWS]
+    yy, xx = np.meshgrid(ys.astype(np.float32), xs.astype(np.float32), indexing="ij")
+    f = flow[ys][:, xs]
+    land_x, land_y = xx + f[..., 0], yy + f[..., 1]
+    fb = cv2.remap(back, land_x, land_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=(1e4, 1e4))
+    ok = np.hypot(f[..., 0] + fb[..., 0], f[..., 1] + fb[..., 1]) < FB_PX
+    ok &= (land_x >= 0) & (land_x <= w - 1) & (land_y >= 0) & (land_y <= h - 1)
+    xn, yn = (xx - (w - 1) / 2.0) / focal, (yy - (h - 1) / 2.0) / focal
+    shape = (nb, BAND_ROWS * len(xs))
+    ju = (np.stack([xn * yn, -(1 + xn * xn), yn], -1) * focal).reshape(*shape, 3)
+    jv = (np.stack([1 + yn * yn, -xn * yn, -xn], -1) * focal).reshape(*shape, 3)
+    jac = np.concatenate([ju, jv], 1).astype(np.float64)  # [B, 2N, 3]
+    obs = np.concatenate([f[..., 0].reshape(shape), f[..., 1].reshape(shape)], 1).astype(np.float64)
+    valid = np.concatenate([ok.reshape(shape)] * 2, 1).astype(np.float64)
+    obs = np.where(valid > 0, obs, 0.0)
+    wt = valid
+    for _ in range(5):
+        a = np.einsum("bpi,bp,bpj->bij", jac, wt, jac) + 1e-6 * np.eye(3)
+        delta = np.linalg.solve(a, np.einsum("bpi,bp,bp->bi", jac, wt, obs)[..., None])[..., 0]
+        r = obs - np.einsum("bpi,bi->bp", jac, delta)
+        wt = valid / (1.0 + (r / CAUCHY_PX) ** 2)
+    n = shape[1]
+    inl = np.sqrt(wt[:, :n] * wt[:, n:])
+    vbar = (inl * obs[:, n:]).sum(1) / np.maximum(inl.sum(1), 1e-9)
+    return delta, yy.reshape(shape).mean(1), vbar, inl.sum(1) / n
+
+
+def band_observations(
+    frames: Sequence[np.ndarray], focal_px: float | None = None, work_width: int = WORK_WIDTH
+) -> BandObservations:
+    """Steps 1-2 of the module docstring for consecutive HxWx3 uint8 RGB frames (at least 2).
+
+    ``focal_px`` is the focal length in pixels of the given frames (None: their width).
+    """
+    grey = _work_frames(frames, work_width)
+    h, w = grey[0].shape
+    focal = float(w if focal_px is None else focal_px * w / frames[0].shape[1])
+    dis = make_dis(DIS_PRESET)
+    deltas, y_own, y_other, weight = [], [], [], []
+    for k in range(len(grey) - 1):
+        fwd = _dis_flow(dis, grey[k], grey[k + 1])
+        back = _dis_flow(dis, grey[k + 1], grey[k])
+        d, yc, vbar, wt = _band_rotations(fwd, back, focal)
+        # A row's capture time refers to its centre: work row y covers [y, y + 1) of H rows.
+        deltas.append(d)
+        y_own.append((yc + 0.5) / h)
+        y_other.append((yc + vbar + 0.5) / h)
+        weight.append(np.where(wt >= MIN_BAND_WEIGHT, wt, 0.0))
+    return BandObservations(np.stack(deltas), np.stack(y_own), np.stack(y_other), np.stack(weight), h, focal)
+
+
+# ----------------------------------------------------------------------------- trajectory fit
+
+
+def _design(obs: BandObservations, gamma: float, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """Columns of the trajectory model for one gamma.
+
+    Increment of band b of pair k: S(t2) - S(t1) with t1 = k step + gamma y_own,
+    t2 = (k + 1) step + gamma y_other (frame periods; ``step`` = periods between given frames).
+
+    Returns the polynomial columns [M, 3] (S = t, t^2, t^3 on the window scaled to about
+    [-1/2, 1/2]) and the complex sinusoid columns [F, M]: exp(i w t2) - exp(i w t1) for every
+    frequency of FREQS_ALL whose gain over one frame step, 2 |sin(pi f step)|, reaches MIN_GAIN
+    (the real and imaginary parts are the increments of cos(w t) and sin(w t); M = P * B,
+    pair-major).
+    """
+    p = obs.delta.shape[0]
+    k = np.arange(p, dtype=np.float64)[:, None]
+    t1 = (k * step + gamma * obs.y_own).ravel()
+    t2 = ((k + 1) * step + gamma * obs.y_other).ravel()
+    span = p * step + 1.0
+    centre = 0.5 * p * step
+    a1, a2 = (t1 - centre) / span, (t2 - centre) / span
+    poly = np.stack([a2 - a1, a2**2 - a1**2, a2**3 - a1**3], 1)
+    # exp(i 2 pi f t) for all f of the uniform grid by powers of one step (cumulative product).
+    f0, df = FREQS_ALL[0], FREQ_STEP
+    z = []
+    for t in (t1, t2):
+        e0 = np.exp(2j * np.pi * f0 * t)
+        ed = np.exp(2j * np.pi * df * t)
+        z.append(
+            e0[None, :]
+            * np.cumprod(np.concatenate([np.ones((1, len(t))), np.repeat(ed[None, :], len(FREQS_ALL) - 1, 0)]), 0)
+        )
+    sines = (z[1] - z[0])[2 * np.abs(np.sin(np.pi * FREQS_ALL * step)) >= MIN_GAIN]
+    return poly, sines
+
+
+def _fit_axis(d: np.ndarray, w: np.ndarray, poly: np.ndarray, cand: np.ndarray, cand_gram: np.ndarray) -> np.ndarray:
+    """Greedy sinusoid selection and IRLS for one axis; returns the residuals [M].
+
+    d [M] increments in noise units, w [M] weights (0 = unused), poly [M, 3] polynomial
+    columns, cand [M, 2F] the weighted candidate columns (cosine and sine increment of each
+    frequency, times sqrt(w)) and cand_gram [F, 2, 2] their per-frequency Gram blocks. Each
+    greedy step adds the frequency whose two columns, orthogonalised against the columns
+    chosen so far (q, orthonormal), remove the most residual energy: with r orthogonal to q,
+    the gain is b^T G^-1 b with b = C_f^T r and G = C_f^T C_f - (q^T C_f)^T (q^T C_f).
+    The chosen model is then refitted with Cauchy weights (outlier bands).
+    """
+    sw = np.sqrt(w)
+    y = d * sw
+    chosen = [poly * sw[:, None]]
+    nf = cand.shape[1] // 2
+    for _ in range(N_SINES):
+        q, _ = np.linalg.qr(np.concatenate(chosen, 1))
+        r = y - q @ (q.T @ y)
+        proj = (q.T @ cand).reshape(q.shape[1], nf, 2)
+        gram = cand_gram - np.einsum("pfk,pfl->fkl", proj, proj) + 1e-9 * np.eye(2)
+        bvec = (r @ cand).reshape(nf, 2)
+        gain = np.einsum("fk,fk->f", bvec, np.linalg.solve(gram, bvec[..., None])[..., 0])
+        j = int(np.argmax(gain))
+        chosen.append(cand[:, 2 * j : 2 * j + 2])
+    x = np.concatenate(chosen, 1) / np.where(sw > 0, sw, 1.0)[:, None]  # back to unweighted columns
+    wt = w.copy()
+    for _ in range(IRLS_ITERS + 1):
+        s = np.sqrt(wt)
+        beta = np.linalg.lstsq(x * s[:, None], d * s, rcond=None)[0]
+        res = d - x @ beta
+        wt = w / (1.0 + (res / CAUCHY_NOISE) ** 2)
+    return res
+
+
+def _pair_costs(
+    obs: BandObservations, data: np.ndarray, w: np.ndarray, gamma: float, step: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Robust cost [P] of each pair and residuals [M, 3] for one gamma (data [M, 3] in noise units).
+
+    The cost of a band is the Cauchy loss log(1 + (r / CAUCHY_NOISE)^2) summed over the axes,
+    weighted by the band's inlier share; a pair's cost sums its bands.
+    """
+    poly, sines = _design(obs, gamma, step)
+    sw = np.sqrt(w)
+    cand = np.empty((len(w), 2 * len(sines)))
+    cand[:, 0::2] = (sines.real * sw).T
+    cand[:, 1::2] = (sines.imag * sw).T
+    c3 = cand.reshape(len(w), -1, 2)
+    cand_gram = np.einsum("mfk,mfl->fkl", c3, c3)
+    res = np.stack([_fit_axis(data[:, c], w, poly, cand, cand_gram) for c in range(3)], 1)
+    cost = (w[:, None] * np.log1p((res / CAUCHY_NOISE) ** 2)).sum(1)
+    return cost.reshape(obs.delta.shape[:2]).sum(1), res
+
+
+def _t_stats(costs: np.ndarray, best: int) -> np.ndarray:
+    """Paired t statistic [G] of every candidate's cost against candidate ``best`` (costs [G, P]).
+
+    Pairs are grouped into blocks of BLOCK consecutive pairs (neighbouring pairs share a frame,
+    so their errors are not independent); t = mean / standard error of the block differences.
+    """
+    g, p = costs.shape
+    nblk = max(2, p // BLOCK) if p >= 2 * BLOCK else p
+    size = p // nblk
+    blocks = costs[:, : nblk * size].reshape(g, nblk, size).sum(2)
+    diff = blocks - blocks[best]
+    se = diff.std(1, ddof=1) / math.sqrt(nblk)
+    return diff.mean(1) / np.maximum(se, 1e-9 * (np.abs(diff).mean() + 1e-12))
+
+
+def readout_profile(
+    obs: BandObservations, frame_step: float = 1.0, gammas: np.ndarray = GAMMAS
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-pair costs [G, P] of the candidate readouts ``gammas`` [G] and the noise scales [3] (step 3).
+
+    Noise units: each axis is scaled by the robust spread (1.4826 MAD) of its residuals at the
+    best candidate of a first pass, itself scaled by the band-to-band noise of the increments.
+    """
+    d = obs.delta.reshape(-1, 3)
+    w = obs.weight.reshape(-1)
+    scale = 1.4826 * np.median(np.abs(np.diff(obs.delta, 2, axis=1)), axis=(0, 1)) / math.sqrt(6) + 1e-12
+    first = [_pair_costs(obs, d / scale, w, float(g), frame_step) for g in gammas]
+    best = int(np.argmin([c.sum() for c, _ in first]))
+    res = first[best][1]
+    scale = scale * (1.4826 * np.median(np.abs(res[w > 0]), 0) + 1e-12)
+    return _costs_with_scale(obs, frame_step, gammas, scale), scale
+
+
+def shake_px(obs: BandObservations) -> float:
+    """How much the camera shakes: RMS (robust) of the frame-to-frame image motion about a smooth trend, work pixels.
+
+    The per-pair increment (median over the bands, per axis) of a steady pan is constant and
+    that of a uniform acceleration is linear in the pair index; both are removed with a
+    quadratic trend. What is left is shake (or noise, ~0.03 px for DIS on textured frames).
+    """
+    p = obs.delta.shape[0]
+    inc = np.stack(
+        [
+            np.median(obs.delta[k][obs.weight[k] > 0], 0) if (obs.weight[k] > 0).any() else np.full(3, np.nan)
+            for k in range(p)
+        ]
+    )
+    keep = np.isfinite(inc).all(1)
+    if keep.sum() < 5:
+        return 0.0
+    k = np.linspace(-1, 1, p)[keep]
+    trend = np.polynomial.polynomial.polyvander(k, 2)
+    resid = inc[keep] - trend @ np.linalg.lstsq(trend, inc[keep], rcond=None)[0]
+    return float(obs.focal * np.linalg.norm(1.4826 * np.median(np.abs(resid), 0)))
+
+
+def estimate_readout(
+    frames: Sequence[np.ndarray],
+    *,
+    focal_px: float | None = None,
+    frame_step: int = 1,
+    max_frames: int = 120,
+    work_width: int = WORK_WIDTH,
+) -> ReadoutEstimate:
+    """Estimate the rolling-shutter readout of a clip from its first frames (module docstring).
+
+    Args:
+        frames: consecutive HxWx3 uint8 RGB frames (top-to-bottom scan), any size; at least 2
+            (a single pair can never tell, see the module docstring), best 30-90 (1-3 s) with
+            some camera shake. Only the first ``max_frames`` are used.
+        focal_px: focal length in pixels of these frames (None: the frame width, ~53 degrees
+            across); it only scales the rotation model of each band.
+        frame_step: frame periods between consecutive given frames (2 if every other frame of
+            the video is passed). The readout is returned in periods of the video itself.
+        max_frames: look-ahead bound.
+        work_width: columns the flows are computed on.
+
+    Returns:
+        A :class:`ReadoutEstimate`: ``value`` in [0, 1] or None with a one-line ``reason``.
+    """
+    frames = list(frames[:max_frames])
+    _check(frames, frame_step)
+    n_pairs = len(frames) - 1
+    if n_pairs < MIN_PAIRS:
+        return ReadoutEstimate(
+            None,
+            (0.0, 1.0),
+            f"cannot tell from {len(frames)} frames: the readout shows in how the motion changes "
+            f"from pair to pair, which needs at least {MIN_PAIRS + 1} frames",
+            n_pairs=n_pairs,
+        )
+    obs = band_observations(frames, focal_px, work_width)
+    if (obs.weight > 0).mean() < 0.3:
+        return ReadoutEstimate(
+            None,
+            (0.0, 1.0),
+            "cannot tell: too few reliable flow measurements (little texture, or motion too fast)",
+            n_pairs=n_pairs,
+        )
+    if shake_px(obs) < SHAKE_PX:
+        # Steady or uniformly accelerating motion: its only trace of the readout is a row
+        # pattern that stays the same from pair to pair, which parallax (depth that changes
+        # along the rows) and lens geometry produce as well (measured: confident wrong values
+        # on the simulator's accelerating clips). Say so rather than guess.
+        return ReadoutEstimate(
+            None,
+            (0.0, 1.0),
+            "cannot tell: the camera moves smoothly (a steady pan or a slow acceleration, "
+            "no shake); the readout does not show in such motion",
+            n_pairs=n_pairs,
+        )
+    step = float(frame_step)
+    gammas = GAMMAS
+    costs, scale = readout_profile(obs, step, gammas)
+    # Refine around the coarse local minima, with the same noise scales.
+    total = costs.sum(1)
+    extra = set()
+    for i in _local_minima(total):
+        for g in np.arange(gammas[i] - 0.04, gammas[i] + 0.04 + 1e-9, REFINE_STEP):
+            if 0.0 <= g <= 1.0 and not np.any(np.isclose(g, gammas)):
+                extra.add(round(float(g), 4))
+    grid = gammas
+    if extra:
+        more = np.array(sorted(extra))
+        grid = np.concatenate([gammas, more])
+        costs = np.concatenate([costs, _costs_with_scale(obs, step, more, scale)])
+        order = np.argsort(grid)
+        grid, costs = grid[order], costs[order]
+    total = costs.sum(1)
+    best = int(np.argmin(total))
+    t = _t_stats(costs, best)
+    ok = t < T_CRIT
+    profile = np.stack([grid, t], 1)
+    # Local minima that are not excluded; prefer the largest gamma (lowest shake frequency).
+    cands = [i for i in _local_minima(total) if ok[i]]
+    pick = max(cands) if cands else best
+    lo = pick
+    while lo > 0 and ok[lo - 1]:
+        lo -= 1
+    hi = pick
+    while hi < len(grid) - 1 and ok[hi + 1]:
+        hi += 1
+    interval = (float(grid[lo]), float(grid[hi]))
+    alternatives = tuple(float(grid[i]) for i in cands if i < lo)
+    if interval[1] - interval[0] > MAX_WIDTH:
+        reason = (
+            f"cannot tell: readouts from {interval[0]:.2f} to {interval[1]:.2f} explain the motion equally well "
+            "(too little shake)"
+        )
+        return ReadoutEstimate(None, interval, reason, alternatives, n_pairs, profile)
+    value = float(grid[pick])
+    reason = f"readout {value:.2f} (fits from {interval[0]:.2f} to {interval[1]:.2f})"
+    if alternatives:
+        reason += (
+            "; a faster shake with readout "
+            + ", ".join(f"{a:.2f}" for a in alternatives)
+            + " would fit too (the slower is taken)"
+        )
+    return ReadoutEstimate(value, interval, reason, alternatives, n_pairs, profile)
+
+
+def _local_minima(total: np.ndarray) -> list[int]:
+    """Indices of the local minima (plateaus included) of a 1-D profile."""
+    n = len(total)
+    return [i for i in range(n) if (i == 0 or total[i] <= total[i - 1]) and (i == n - 1 or total[i] <= total[i + 1])]
+
+
+def _costs_with_scale(obs: BandObservations, step: float, gammas: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """Per-pair costs [G, P] of candidates ``gammas`` with given per-axis noise scales [3]."""
+    d = obs.delta.reshape(-1, 3) / scale
+    w = obs.weight.reshape(-1)
+    return np.stack([_pair_costs(obs, d, w, float(g), step)[0] for g in gammas])
+
+
+def _check(frames: list[np.ndarray], frame_step: int) -> None:
+    """Raise ValueError unless frames are >= 2 HxWx3 uint8 arrays of one size and frame_step >= 1."""
+    if len(frames) < 2:
+        raise ValueError(f"need at least 2 frames, got {len(frames)}")
+    for f in frames:
+        if not isinstance(f, np.ndarray) or f.ndim != 3 or f.shape[2] != 3 or f.dtype != np.uint8:
+            raise ValueError(
+                (
+                    f"frames must be HxWx3 uint8 RGB arrays, got {getattr(f, 'shape', None)} "
+                    f"{getattr(f, 'dtype', type(f).__name__)}"
+                )
+            )
+        if f.shape != frames[0].shape:
+            raise ValueError(f"frames differ in size: {frames[0].shape} and {f.shape}")
+    if min(frames[0].shape[:2]) < 32:
+        raise ValueError(f"frames of {frames[0].shape[1]}x{frames[0].shape[0]} are too small (at least 32x32)")
+    if not isinstance(frame_step, (int, np.integer)) or frame_step < 1:
+        raise ValueError(f"frame_step must be a positive integer, got {frame_step!r}")
