@@ -22,35 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-import imageio_ffmpeg
-
-
-def make_clip(path: Path, frames: int, size: str) -> None:
-    """A moving, textured 30000/1001 fps H.264 clip (ffmpeg's mandelbrot zoom plus a pan)."""
-    subprocess.run(
-        [
-            imageio_ffmpeg.get_ffmpeg_exe(),
-            "-v",
-            "error",
-            "-y",
-            "-f",
-            "lavfi",
-            "-i",
-            f"mandelbrot=size={size}:rate=30000/1001",
-            "-vf",
-            "scroll=horizontal=0.004",
-            "-frames:v",
-            str(frames),
-            "-c:v",
-            "libx264",
-            "-crf",
-            "18",
-            "-pix_fmt",
-            "yuv420p",
-            str(path),
-        ],
-        check=True,
-    )
+from _common import make_pan_clip  # benchmarks/_common.py (this folder is on sys.path)
 
 
 def run_cli(args: list[str]) -> tuple[dict, float, float]:
@@ -83,7 +55,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.frames:
             clip = Path(tmp) / f"clip{n}.mp4"
-            make_clip(clip, n, args.size)
+            make_pan_clip(clip, n, args.size)
             extra = ["--method", args.method, "--preset", args.preset] + (
                 ["--weights", args.weights] if args.weights else []
             )

@@ -15,51 +15,17 @@ Clips: flow on a 640x480 mandelbrot pan (60 frames), wobble on the bundled wobbl
 from __future__ import annotations
 
 import argparse
-import json
 import multiprocessing as mp
-import os
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-from _machine import cpu_model  # benchmarks/_machine.py (this script's folder is on sys.path)
-
-ROOT = Path(__file__).resolve().parents[1]
+from _common import ROOT, correct_fps, cpu_model, make_pan_clip  # benchmarks/_common.py (this folder is on sys.path)
 
 
 def _spin() -> None:
     while True:
         pass
-
-
-def _run(clip: Path, method: str, threads: int, out: Path) -> float:
-    p = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rsfix",
-            "correct",
-            str(clip),
-            "-o",
-            str(out),
-            "--method",
-            method,
-            "--threads",
-            str(threads),
-            "--json",
-            "--force",
-            "-q",
-        ],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        env={**os.environ, "PYTHONPATH": str(ROOT)},
-    )
-    if p.returncode != 0:
-        raise SystemExit(p.stderr)
-    return float(json.loads(p.stdout)["fps"])
 
 
 def main() -> None:
@@ -70,31 +36,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=1)
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        import imageio_ffmpeg
-
-        pan = Path(tmp) / "pan.mp4"
-        subprocess.run(
-            [
-                imageio_ffmpeg.get_ffmpeg_exe(),
-                "-v",
-                "error",
-                "-y",
-                "-f",
-                "lavfi",
-                "-i",
-                "mandelbrot=size=640x480:rate=30",
-                "-vf",
-                "scroll=horizontal=0.004",
-                "-frames:v",
-                "60",
-                "-c:v",
-                "libx264",
-                "-crf",
-                "18",
-                str(pan),
-            ],
-            check=True,
-        )
+        pan = make_pan_clip(Path(tmp) / "pan.mp4", 60, "640x480", rate="30")
         clips = {"flow": pan, "wobble": ROOT / "samples" / "rs_sample.mp4"}
         print(f"{cpu_model()}; frames/s (pipeline, best of {a.repeat})")
         print("| method | busy processes | " + " | ".join(f"--threads {t}" for t in a.threads) + " |")
@@ -107,7 +49,12 @@ def main() -> None:
                 time.sleep(2.0 if load else 0.0)  # let the load average see them
                 try:
                     fps = [
-                        max(_run(clips.get(method, pan), method, t, Path(tmp) / "o.mp4") for _ in range(a.repeat))
+                        max(
+                            correct_fps(
+                                clips.get(method, pan), Path(tmp) / "o.mp4", ["-m", method, "--threads", str(t)]
+                            )
+                            for _ in range(a.repeat)
+                        )
                         for t in a.threads
                     ]
                 finally:
