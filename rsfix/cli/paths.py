@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import os
 import string
+from dataclasses import replace
 from pathlib import Path
 
 from rsfix.cli.common import UserError
@@ -151,7 +152,7 @@ def plan(
         raise UserError("stdin has no name to put in an output folder; give an output file (-o out.mkv) or -o -")
     ordered = sorted(inputs)
     mine = ordered if shard is None else ordered[shard[0] :: shard[1]]
-    jobs = [_job(src, output, kind, command, name, force) for src in mine]
+    jobs = [_job(src, output, kind, command, name) for src in mine]
     jobs = [_with_flow_dir(j, flow_dir, save_flow, several) for j in jobs]
     _check_safety(jobs, inputs, batch_folder=kind == "folder" and command == "correct")
     jobs = [_existing(j, force, skip_existing) for j in jobs]
@@ -168,7 +169,7 @@ def _make_folder(folder: Path) -> None:
         raise UserError(f"{folder}: cannot create the output folder ({e.strerror})") from None
 
 
-def _job(src: str, output: str, kind: str, command: str, name: str, force: bool) -> Job:
+def _job(src: str, output: str, kind: str, command: str, name: str) -> Job:
     missing = src != STDIO and not Path(src).exists()
     if kind == "stdout":
         job = Job(src, STDIO, "stdout")
@@ -191,14 +192,10 @@ def _job(src: str, output: str, kind: str, command: str, name: str, force: bool)
         job = Job(src, output, "images")
     else:
         folder = Path(output)
-        if missing:
+        if missing:  # no name to render; the batch reports it and goes on
             return Job(src, str(folder / Path(src).name), "video", error=f"{src}: no such file or folder")
-        out_name = render_name(name, src)
-        dst = str(folder / out_name)
-        job = Job(src, dst, "images" if Path(src).is_dir() else "video")
-    if missing:
-        return Job(job.src, job.dst, job.kind, job.pattern, error=f"{src}: no such file or folder")
-    return job
+        job = Job(src, str(folder / render_name(name, src)), "images" if Path(src).is_dir() else "video")
+    return replace(job, error=f"{src}: no such file or folder") if missing else job
 
 
 def _with_flow_dir(job: Job, flow_dir: Path | None, save_flow: bool, several: bool) -> Job:
@@ -210,7 +207,7 @@ def _with_flow_dir(job: Job, flow_dir: Path | None, save_flow: bool, several: bo
         target = Path(job.dst.rstrip("/" + os.sep) + ".flow")
     else:
         target = flow_dir / (Path(job.dst).name + ".flow") if several else flow_dir
-    return Job(job.src, job.dst, job.kind, job.pattern, target, job.skip, job.error)
+    return replace(job, flow_dir=target)
 
 
 def _check_safety(jobs: list[Job], inputs: list[str], batch_folder: bool) -> None:
@@ -285,5 +282,5 @@ def _existing(job: Job, force: bool, skip_existing: bool) -> Job:
     if conflict is None or force:
         return job
     if skip_existing:
-        return Job(job.src, job.dst, job.kind, job.pattern, job.flow_dir, skip=f"{job.dst} exists")
+        return replace(job, skip=f"{job.dst} exists")
     raise UserError(conflict)
