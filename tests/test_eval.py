@@ -217,3 +217,19 @@ def test_eval_pairs_agrees_with_synth_val_and_scores_references(tmp_path: Path) 
     assert middle["flow"]["psnr"] > middle["identity"]["psnr"] + 10
     bad = runner.invoke(app, ["eval", "--pairs", str(tmp_path), "-m", "flow"])
     assert bad.exit_code == 1 and "no pair folders" in bad.stderr
+
+
+def test_eval_takes_the_realistic_presets_and_the_flow_quality(tmp_path: Path) -> None:
+    from rsfix.cli.main import app
+
+    runner = CliRunner()
+    base = ["eval", "--synth-val", "1", "--synth-width", "96", "--synth-height", "64", "-m", "flow", "--json", "-q"]
+    r = runner.invoke(app, [*base, "--realism", "handheld"])
+    assert r.exit_code == 0, r.output
+    assert "realism=handheld" in json.loads(r.stdout)["data"]
+    clean = json.loads(runner.invoke(app, base).stdout)["methods"]["identity"]["psnr"]
+    assert json.loads(r.stdout)["methods"]["identity"]["psnr"] != clean  # another scene and capture
+    legacy = runner.invoke(app, [*base, "--quality", "legacy"])
+    assert legacy.exit_code == 0 and "flow" in json.loads(legacy.stdout)["methods"]
+    bad = runner.invoke(app, [*base, "--quality", "ultra"])
+    assert bad.exit_code == 1 and "quality" in bad.stderr
