@@ -246,6 +246,11 @@ class VideoWriter(CloseOrAbort):
             self._remove_temp()
             what = f"format {fmt!r}" if fmt else f"a format for the suffix {Path(str(self._final)).suffix!r}"
             raise VideoError(f"{self.name}: cannot write {what} ({exc}); use .mp4, .mkv or .mov") from exc
+        except BaseException:
+            # Ctrl-C or SIGTERM between creating the temporary file and opening it: the
+            # constructor never returns, so nobody else could remove it.
+            self._remove_temp()
+            raise
 
     def _add_video(
         self, encoder: "av.codec.Codec", codec: str, crf: int, preset: str, pix_fmt: str, threads: int
