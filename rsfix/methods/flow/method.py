@@ -552,12 +552,17 @@ class PairFlows:
     f01: np.ndarray
     f10: np.ndarray
 
-    def full(self) -> tuple[np.ndarray, np.ndarray]:
-        """Both flows at the frames' resolution (HxWx2 float32, full-resolution pixels)."""
+    @functools.cached_property
+    def _full(self) -> tuple[np.ndarray, np.ndarray]:
         h, w = self.grey[0].shape
         if self.f01.shape[:2] == (h, w):
             return self.f01, self.f10
         return _resize_flow(self.f01, (w, h)), _resize_flow(self.f10, (w, h))
+
+    def full(self) -> tuple[np.ndarray, np.ndarray]:
+        """Both flows at the frames' resolution (HxWx2 float32, full-resolution pixels); upsampled
+        once per pair (the wobble fit and the returned flows both need them)."""
+        return self._full
 
 
 def estimate_flows(prev: np.ndarray, cur: np.ndarray, cfg: FlowMethodConfig, dis: cv2.DISOpticalFlow) -> PairFlows:
