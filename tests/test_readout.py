@@ -30,9 +30,15 @@ def test_recovers_readout_of_a_shaking_camera(gamma: float, freq: float) -> None
         jitter_phase=(0.4, 2.1, 4.0),
     )
     est = estimate_readout(_clip(gamma, motion))
-    assert est.value is not None, est.reason
-    assert abs(est.value - gamma) <= 0.05, est
-    assert est.interval[0] <= est.value <= est.interval[1]
+    # One shake frequency f: readout g f / (f + m) gives the same video for every integer m, so
+    # the honest answer is the set of aliases (no value), its largest being the truth here.
+    candidates = (est.value,) if est.value is not None else est.alternatives
+    assert candidates, est.reason
+    assert abs(max(candidates) - gamma) <= 0.05, est
+    assert est.interval[0] <= gamma <= est.interval[1]
+    for m in (1, 2):
+        alias = gamma * freq / (freq + m)
+        assert est.value is not None or min(abs(a - alias) for a in est.alternatives) <= 0.05, (alias, est)
 
 
 def test_steady_pan_cannot_tell() -> None:
@@ -86,8 +92,11 @@ def test_cli_readout_auto_estimates_a_shaking_clip_and_notes_a_steady_pan(tmp_pa
     r = runner.invoke(app, ["frames", str(tmp_path / "shake"), "-o", str(tmp_path / "o1"), "-m", "flow", "--json"])
     assert r.exit_code == 0, r.output
     out = json.loads(r.stdout)
-    assert abs(out["readout"] - 0.62) <= 0.05 and any("estimated" in n for n in out["notes"])
+    # A one-frequency shake: the note names the aliases, the correction takes the slowest shake's.
+    assert abs(out["readout"] - 0.62) <= 0.05 and any("slowest shake" in n for n in out["notes"]), out
+    assert out["readout_source"] == "estimate" and out["readout_interval"][0] <= 0.62 <= out["readout_interval"][1]
     _write_folder(_clip(0.7, Motion(omega=PAN, velocity=(0.01, -0.005, 0.0)), n_frames=12), tmp_path / "pan")
     r = runner.invoke(app, ["frames", str(tmp_path / "pan"), "-o", str(tmp_path / "o2"), "-m", "flow", "--json"])
     out = json.loads(r.stdout)
     assert out["readout"] == 1.0 and any(n.startswith("readout: cannot tell") for n in out["notes"])
+    assert out["readout_source"] == "fallback"

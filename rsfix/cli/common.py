@@ -8,6 +8,7 @@ import signal
 import sys
 import threading
 from enum import Enum
+from fractions import Fraction
 from typing import Any, Callable, NoReturn, TypeVar
 
 import typer
@@ -101,3 +102,16 @@ def cli_errors(func: F) -> F:
                 signal.signal(signal.SIGTERM, previous)
 
     return wrapper  # type: ignore[return-value]
+
+
+def parse_fps(text: str | None) -> Fraction | None:
+    """``--fps``: None, or a positive number / fraction like 30000/1001 (UserError otherwise)."""
+    if text is None:
+        return None
+    try:
+        rate = Fraction(text)
+    except (ValueError, ZeroDivisionError):
+        rate = Fraction(0)
+    if rate <= 0:
+        raise UserError(f"--fps must be a number or a fraction like 30000/1001, got {text!r}")
+    return rate

@@ -9,14 +9,13 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass
-from fractions import Fraction
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Optional
 
 import typer
 
 from rsfix.cli import report
-from rsfix.cli.common import Precision, UserError, cli_errors
+from rsfix.cli.common import Precision, UserError, cli_errors, parse_fps
 from rsfix.cli.options import (
     P_ENCODE,
     P_OUTPUT,
@@ -106,12 +105,7 @@ def _settings(
         raise UserError(str(e)) from None
     spec = parsed if isinstance(parsed, ReadoutSpec) else None
 
-    rate = None
-    if fps is not None:
-        try:
-            rate = Fraction(fps)
-        except (ValueError, ZeroDivisionError):
-            raise UserError(f"--fps must be a number or a fraction like 30000/1001, got {fps!r}") from None
+    rate = parse_fps(fps)
     options = MethodOptions(
         weights=weights,
         readout=1.0 if spec is not None else parsed,
@@ -197,19 +191,41 @@ def _build_one(s: Settings, readout: float) -> "Corrector":
 
 
 def _per_input(s: Settings) -> Any:
-    """A :data:`rsfix.pipeline.job.CorrectorFor` that resolves ``--readout`` for each input."""
+    """A :data:`rsfix.pipeline.job.CorrectorFor` that resolves ``--readout`` for each input: a
+    file by a pass over the whole clip, a pipe or an image folder from its first frames."""
     from rsfix.methods.readout import resolve_readout
+    from rsfix.methods.readout_profiles import ProfileError
     from rsfix.pipeline.scan import to_top_to_bottom
+    from rsfix.video.camera import read_camera_mode
 
-    def make(head: Any, info: Any) -> tuple["Corrector", list[str]]:
+    def make(head: Any, info: Any, src: str) -> tuple["Corrector", list[str], dict[str, Any]]:
         frames = [to_top_to_bottom(f, s.job.scan) for f in head]
+        estimate = camera = None
+        if src != STDIO and Path(src).is_file():
+            camera = read_camera_mode(src)
+            estimate = lambda: file_estimate(src, s.job.scan, s.options.focal_px)  # noqa: E731
         try:
-            value, notes = resolve_readout(s.readout, frames, info.fps)  # type: ignore[arg-type]
-        except ValueError as e:
+            r = resolve_readout(s.readout, frames, info.fps, estimate=estimate, camera=camera)  # type: ignore[arg-type]
+        except (ValueError, ProfileError) as e:
             raise UserError(str(e)) from None
-        return _build_one(s, value), notes
+        return _build_one(s, r.value), list(r.notes), r.details()
 
     return make
+
+
+def file_estimate(src: str, scan: Any, focal_px: float | None) -> tuple[Any, str]:
+    """The whole-file readout pass of ``src`` and a phrase saying what it rests on."""
+    from rsfix.methods.flow.readout import ReadoutEstimate
+    from rsfix.pipeline.readout_pass import WINDOW, estimate_file_readout
+    from rsfix.video.reader import av_errors
+
+    try:
+        res = estimate_file_readout(src, scan=scan, focal_px=focal_px)
+    except (ValueError, OSError, *av_errors()) as e:
+        return ReadoutEstimate(None, (0.0, 1.0), f"cannot tell: the readout pass could not read the file ({e})"), "it"
+    if res.frames >= res.total:
+        return res.estimate, f"the whole clip ({res.frames} frames)"
+    return res.estimate, f"{len(res.segments)} windows of {WINDOW} frames across the clip ({res.frames} of {res.total})"
 
 
 def _batch_size(text: str) -> int | None:
@@ -277,6 +293,9 @@ def run_jobs(jobs: list["Job"], s: Settings, single: bool) -> None:
             runner, batch, notes = built
             stats, corrector = _run_one(job, runner, s, batch)
             stats.notes[:0] = notes
+            if "readout_source" not in stats.details:
+                # A number given with --readout, or a learned method's fixed 1.0.
+                stats.details["readout_source"] = "user" if s.readout is None else "fallback"
             summaries.append(report.job_summary(job, stats, corrector.describe(), batch))
         except UserError as e:
             if single:

@@ -16,7 +16,7 @@ from rsfix._version import __version__
 from rsfix.cli.common import EXIT_INTERRUPTED, EXIT_PIPE_CLOSED, UserError, quiet_closed_stdout
 
 # Modules under rsfix.cli that define ``register(app: typer.Typer) -> None``.
-COMMAND_MODULES = ("weights", "correct", "train", "synth", "evaluate")
+COMMAND_MODULES = ("weights", "correct", "readout", "train", "synth", "evaluate")
 
 app = typer.Typer(
     name="rsfix",

@@ -36,6 +36,7 @@ def job_summary(job: "Job", stats: "JobStats", desc: dict[str, Any], batch_size:
         "fps": round(stats.fps, 3),
         "batch_size": batch_size,
         **{k: v for k, v in desc.items() if k != "notes"},
+        **stats.details,
         "busy_seconds": {"decode": round(t.decode, 3), "compute": round(t.compute, 3), "encode": round(t.encode, 3)},
         "flow_scale_px": stats.flow_scale,
         "notes": notes,

@@ -62,6 +62,12 @@ class Motion:
         phase rad), so each axis has frequencies of its own (handheld shake has no single
         frequency); empty (the default) adds nothing. Used by the realistic presets
         (rsfix.data.realism); it adds to, and is independent of, the single-frequency jitter.
+    path_t, path_r, path_c: an optional time-varying trajectory (pans that slow, stop and turn
+        back, damped bumps, a turn that accelerates; rsfix.data.trajectories): knot times [T]
+        (frame periods, increasing) with the rotation vector [T, 3] (rad) and the camera-centre
+        offset [T, 3] (scene units; empty: none) at each, interpolated by a natural cubic
+        spline (C2: its acceleration is continuous) and added to the terms above, relative to
+        their value at t_ref. Times outside the knots extrapolate the end polynomials.
     """
 
     omega: tuple[float, float, float]
@@ -73,6 +79,17 @@ class Motion:
     shake_amp: tuple[tuple[float, float, float], ...] = ()
     shake_freq: tuple[tuple[float, float, float], ...] = ()
     shake_phase: tuple[tuple[float, float, float], ...] = ()
+    path_t: tuple[float, ...] = ()
+    path_r: tuple[tuple[float, float, float], ...] = ()
+    path_c: tuple[tuple[float, float, float], ...] = ()
+
+
+def _path(times: tuple[float, ...], values: tuple[tuple[float, float, float], ...], t: np.ndarray, t_ref: float):
+    """Natural cubic spline through (times, values [T, 3]) at ``t`` [...] minus its value at t_ref: [..., 3]."""
+    from scipy.interpolate import CubicSpline
+
+    spline = CubicSpline(np.asarray(times), np.asarray(values), axis=0, bc_type="natural")
+    return spline(t) - spline(t_ref)
 
 
 @dataclass
@@ -223,12 +240,19 @@ def rotation_vector(motion: Motion, t: np.ndarray, t_ref: float) -> np.ndarray:
         amp, w = np.asarray(motion.shake_amp), 2.0 * np.pi * np.asarray(motion.shake_freq)
         phase = np.asarray(motion.shake_phase)
         r = r + (amp * (np.sin(w * t[..., None] + phase) - np.sin(w * t_ref + phase))).sum(axis=-2)
+    if motion.path_t and motion.path_r:
+        r = r + _path(motion.path_t, motion.path_r, t[..., 0], t_ref)
     return r
 
 
 def camera_centre(camera: Camera, t: np.ndarray) -> np.ndarray:
     """Camera centres [..., 3] float64 (world) at times ``t`` [...]."""
-    return np.asarray(camera.motion.velocity) * (np.asarray(t, dtype=np.float64)[..., None] - camera.t_ref)
+    t = np.asarray(t, dtype=np.float64)
+    c = np.asarray(camera.motion.velocity) * (t[..., None] - camera.t_ref)
+    m = camera.motion
+    if m.path_t and m.path_c:
+        c = c + _path(m.path_t, m.path_c, t, camera.t_ref)
+    return c
 
 
 def camera_pose(camera: Camera, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -830,9 +854,18 @@ def render_sequence(
 def render_rs_frames(seed: int, cfg: SynthConfig, n_frames: int, motion: Motion | None = None) -> list[np.ndarray]:
     """Only the RS frames of :func:`render_sequence` (same scene, motion and world frame), as
     HxWx3 uint8 RGB, about 3x faster: for evaluations that need no ground truth (e.g. readout
-    estimation). Clean presets only (a realistic preset's degradations are not applied)."""
+    estimation). A realistic preset degrades them as :func:`render_sequence` does."""
     camera, planes, _ = _setup(seed, cfg, motion, t_ref=(n_frames - 1) / 2.0)
-    return [np.clip(render_rs(camera, planes, k).image * 255.0 + 0.5, 0, 255).astype(np.uint8) for k in range(n_frames)]
+    if cfg.realism == "clean":
+        images = (render_rs(camera, planes, k).image for k in range(n_frames))
+    else:
+        from rsfix.data import realism
+
+        deg = realism.sample_degradation(seed, cfg)
+        images = (
+            realism.capture(seed, camera, planes, k, render_rs(camera, planes, k).image, deg) for k in range(n_frames)
+        )
+    return [np.clip(im * 255.0 + 0.5, 0, 255).astype(np.uint8) for im in images]
 
 
 def sample_seed(seed: int, index: int) -> int:

@@ -9,11 +9,17 @@ and falls back to :data:`FALLBACK` with a note where the motion cannot tell it (
 from __future__ import annotations
 
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from rsfix.methods.flow.readout import ReadoutEstimate
+    from rsfix.video.camera import CameraMode
 
 FALLBACK = 1.0  # the full frame period: the datasets' and SUNet's convention, rsfix's old default
 LOOKAHEAD_MAX_FRAMES = 60  # frames ``auto`` looks at (the pipeline also caps their memory)
@@ -57,27 +63,99 @@ def parse_readout(text: str) -> float | ReadoutSpec:
     return value
 
 
-def resolve_readout(spec: ReadoutSpec, frames: Sequence[np.ndarray], fps: Fraction | float) -> tuple[float, list[str]]:
-    """The readout fraction for one input, and notes for the user.
+SOURCES = ("user", "profile", "estimate", "fallback")  # where a resolved readout came from, in order of precedence
 
-    ``frames``: its first HxWx3 uint8 RGB frames, top-to-bottom scan (up to ``spec.lookahead``).
+
+@dataclass(frozen=True)
+class Resolution:
+    """The readout one input is corrected with, and why.
+
+    ``value``: fraction of the frame period; ``source``: one of :data:`SOURCES`; ``interval``:
+    the readouts that fit the footage as well (estimates and profiles; None otherwise);
+    ``camera``: the input's camera mode (None when unknown, e.g. a pipe or an image folder);
+    ``notes``: lines for the user.
+    """
+
+    value: float
+    source: str
+    interval: tuple[float, float] | None = None
+    camera: "CameraMode | None" = None
+    notes: tuple[str, ...] = ()
+
+    def details(self) -> dict[str, Any]:
+        """The ``--json`` fields: readout_source, readout_interval, camera."""
+        return {
+            "readout_source": self.source,
+            "readout_interval": list(self.interval) if self.interval else None,
+            "camera": self.camera.as_dict() if self.camera is not None else None,
+        }
+
+
+def resolve_readout(
+    spec: ReadoutSpec,
+    frames: Sequence[np.ndarray],
+    fps: Fraction | float,
+    *,
+    estimate: "Callable[[], tuple[ReadoutEstimate, str]] | None" = None,
+    camera: "CameraMode | None" = None,
+    profiles_file: "Path | None" = None,
+) -> Resolution:
+    """The readout for one input: the user's milliseconds, else (``auto``) a saved profile of
+    its camera mode, else an estimate from the footage, else :data:`FALLBACK` with a note.
+
+    ``frames``: its first HxWx3 uint8 RGB frames, top-to-bottom scan (up to ``spec.lookahead``),
+    used when no ``estimate`` is given (a pipe). ``estimate``: a whole-file pass returning the
+    estimate and a phrase saying what it rests on ("the whole clip (300 frames)").
     Milliseconds are converted with ``fps`` (ValueError if longer than a frame period).
     """
+    from rsfix.methods.readout_profiles import ProfileError, find_profile
+
     period_ms = 1000.0 / float(fps)
     if spec.ms is not None:
         if spec.ms > period_ms * 1.0001:
             raise ValueError(
                 f"readout {spec.ms:g} ms is longer than the frame period ({period_ms:.2f} ms at {float(fps):.3f} fps)"
             )
-        return min(1.0, spec.ms / period_ms), []
-    if len(frames) < 2:
-        return FALLBACK, []  # nothing to estimate from; the pipeline refuses such an input itself
-    from rsfix.methods.flow.readout import estimate_readout
+        return Resolution(min(1.0, spec.ms / period_ms), "user", camera=camera)
+    notes: list[str] = []
+    try:
+        profile = find_profile(camera, profiles_file)
+    except ProfileError as e:
+        profile, notes = None, [f"{e}; ignoring it"]
+    if profile is not None:
+        value = float(profile["readout"])
+        lo_hi = profile.get("interval") or [value, value]
+        notes.append(
+            f"readout {value:.2f} of the frame period ({value * period_ms:.1f} ms) from the saved profile of "
+            f"{camera.label() if camera else 'this camera'} (measured on {profile.get('clip', '?')})"
+        )
+        return Resolution(value, "profile", (float(lo_hi[0]), float(lo_hi[1])), camera, tuple(notes))
+    if estimate is not None:
+        est, basis = estimate()
+    elif len(frames) >= 2:
+        from rsfix.methods.flow.readout import estimate_readout
 
-    est = estimate_readout(frames)
+        est = estimate_readout(frames)
+        basis = f"the first {len(frames)} frames (a pipe is read once; a file is estimated from the whole clip)"
+    else:
+        return Resolution(FALLBACK, "fallback", None, camera, tuple(notes))
+    if est.value is None and est.alternatives:
+        # A one-frequency shake: each alias explains the video exactly; the correction needs one
+        # number and takes the slowest shake's (the largest readout), saying so.
+        value = max(est.alternatives)
+        notes.append(
+            f"readout: {est.reason} (from {basis}); correcting with {value:.2f} ({value * period_ms:.1f} ms), "
+            "the slowest shake that explains it; set --readout R or NNms if you know it"
+        )
+        return Resolution(value, "estimate", est.interval, camera, tuple(notes))
     if est.value is None:
-        return FALLBACK, [f"readout: {est.reason}; using {FALLBACK:g} of the frame period (set --readout R or NNms)"]
-    return float(est.value), [
-        f"readout estimated from the first {len(frames)} frames: {est.value:.2f} of the frame "
-        f"period ({est.value * period_ms:.1f} ms)"
-    ]
+        notes.append(
+            f"readout: {est.reason} (from {basis}); using {FALLBACK:g} of the frame period "
+            "(set --readout R or NNms, or measure it once with rsfix readout --save)"
+        )
+        return Resolution(FALLBACK, "fallback", est.interval, camera, tuple(notes))
+    notes.append(
+        f"readout estimated from {basis}: {est.value:.2f} of the frame period ({est.value * period_ms:.1f} ms), "
+        f"fits from {est.interval[0]:.2f} to {est.interval[1]:.2f}"
+    )
+    return Resolution(float(est.value), "estimate", est.interval, camera, tuple(notes))

@@ -75,6 +75,7 @@ class JobStats:
     times: StageTimes = field(default_factory=StageTimes)
     flow_scale: float | None = None
     notes: list[str] = field(default_factory=list)
+    details: dict[str, Any] = field(default_factory=dict)  # extra --json fields (e.g. where the readout came from)
 
     @property
     def fps(self) -> float:
@@ -213,9 +214,9 @@ def run_job(
 
 
 # Builds the corrector of one input from its first frames (``lookahead`` of them, in sensor
-# orientation) and its VideoInfo, e.g. once its readout is estimated; returns the corrector and
-# notes for the user.
-CorrectorFor = Callable[[Sequence[np.ndarray], Any], tuple[Corrector, list[str]]]
+# orientation), its VideoInfo and its source (a path, or "-" for stdin), e.g. once its readout
+# is resolved; returns the corrector, notes for the user and extra --json fields.
+CorrectorFor = Callable[[Sequence[np.ndarray], Any, str], tuple[Corrector, list[str], dict[str, Any]]]
 LOOKAHEAD_BYTES = 512 << 20
 
 
@@ -279,11 +280,12 @@ def correct_job(
         guard = TruncationGuard(reader, options.allow_truncated)
         frames: Iterable[np.ndarray] = guard
         notes: list[str] = []
+        details: dict[str, Any] = {}
         if not hasattr(corrector, "correct_batch"):
             # Bounded in memory too: at most LOOKAHEAD_BYTES of decoded frames wait.
             n = min(options.lookahead, max(2, LOOKAHEAD_BYTES // (3 * reader.info.width * reader.info.height)))
             head, frames = look_ahead(guard, n)
-            corrector, notes = corrector(head, reader.info)  # type: ignore[operator]
+            corrector, notes, details = corrector(head, reader.info, str(job.src))  # type: ignore[operator]
         try:
             stats = run_job(
                 frames,
@@ -299,6 +301,7 @@ def correct_job(
             if bar is not None:
                 bar.close()
         stats.notes[:0] = notes
+        stats.details.update(details)
         stats.notes.extend(getattr(sink, "notes", []))
         stats.notes.extend(guard.notes)
         return stats, corrector  # type: ignore[return-value]

@@ -35,34 +35,41 @@ Consequences that shape the design (checked on the simulator, docs in benchmarks
   row-pattern terms) are excluded, and the decision uses a paired test across blocks of
   pairs rather than absolute costs.
 
-Algorithm (``estimate_readout``)
---------------------------------
+Algorithm (``estimate_readout``, ``estimate_from_observations``)
+-----------------------------------------------------------------
 1. Frames are projected on their principal colour axis and downscaled to at most
-   ``WORK_WIDTH`` columns. DIS optical flow (``medium`` preset) both ways per consecutive pair;
-   the backward flow only serves a forward-backward check.
+   ``WORK_WIDTH`` columns (a whole-file pass, :mod:`rsfix.pipeline.readout_pass`, decodes
+   stretched luma at that size instead). DIS optical flow (``medium`` preset) both ways per
+   consecutive pair; the backward flow only serves a forward-backward check, and flat areas
+   (:func:`texture_mask`: sky, blank walls, where DIS interpolates) are dropped.
 2. Per pair, the forward flow of each of ``~20`` row bands is fitted robustly (Cauchy IRLS,
    pixels failing the check or leaving the frame dropped) with a small camera rotation
    (pitch, yaw, roll; pinhole, focal = frame width unless told): one 3-vector increment per
    band, its row time and its matched row. Foreground objects and independent motion are
    outliers of this fit; what is left of parallax behaves as measurement noise.
-3. For every candidate gamma on a grid: per axis, the increments are fitted with
-   S(t) = cubic polynomial + greedy choice of ``N_SINES`` sinusoids (frequency scanned over
-   ``FREQS_ALL``, up to ``MAX_FREQ``), then refined by IRLS. The cost of a pair is its robust (Cauchy) residual in
-   noise units.
+3. The pairs are cut into windows of ``WINDOW_PAIRS`` (:func:`windows`; a pair whose flow
+   failed, a scene cut, ends a run). Windows that shake less than ``SHAKE_PX`` (or a fifth of
+   the shakiest window) are left out: a steady opening neither hides a shaky middle nor
+   dilutes it. For every candidate gamma on a grid, per window and axis, the increments are
+   fitted with S(t) = cubic polynomial + greedy choice of ``N_SINES`` sinusoids (frequency
+   scanned over ``FREQS``, up to ``MAX_FREQ`` = 4 cycles per frame, 120 Hz at 30 fps), then
+   refined by IRLS. The cost of a pair is its robust (Cauchy) residual in noise units.
 4. A candidate is *excluded* when its cost exceeds the best one's significantly: paired
-   t-test over blocks of ``BLOCK`` consecutive pairs, t > ``T_CRIT``. Among the local minima
-   of the profile that are not excluded, the value is the largest gamma (lowest frequency);
-   the interval is the run of non-excluded grid points around it. An interval wider than
-   ``MAX_WIDTH`` means "cannot tell" (value None, with a one-line reason).
+   t-test over blocks of ``BLOCK`` consecutive pairs, t > ``T_CRIT``. The runs of candidates
+   that are not excluded and hold a local minimum are the answers: one narrow run is the
+   value and its interval; several runs are a one-frequency shake's aliases (value None,
+   ``alternatives`` lists them, the interval spans them); one run wider than ``MAX_WIDTH``
+   means "cannot tell" (value None, with a one-line reason).
 
-Cost, one core (Xeon Sapphire Rapids, shared): 60 frames of 640x480 take about 2.7 s (1.8 s
-downscaling, DIS and band fits; 0.9 s trajectory fits); 30 frames of 320x240 about 1 s.
+What it does not read yet: smooth motion whose acceleration changes (a pan that slows and
+turns, sway, bumps). Its trace is a row slope equal to gamma times the time derivative of
+the pair increments, but parallax and lens geometry tilt the rows too; a regression that
+separates them (nuisance terms following the velocity) measured too noisy on 32-frame
+simulator clips with realistic degradations (docs/flow-method.md), so smooth motion still
+says "cannot tell".
 
-Validation (``benchmarks/readout.py``, simulator clips, readouts 0.3-1.0): every value
-returned for shake of 0.1-0.9 cycles per frame (one frequency) or 0.5-2 cycles per frame
-(one per axis) was within 0.02 of the truth; 4 of 80 such clips got "cannot tell" (slow or
-nearly whole-cycle shake). Steady pans and smooth accelerating motion: always "cannot tell".
-A one-frequency shake above ~2 cycles per frame gets its slower alias (see above).
+Cost: 32 frames of 640x480 take about 1 s for steps 1-2 on one core (AMD EPYC, 2 cores);
+step 3-4 0.5-3 s per window of shake.
 """
 
 from __future__ import annotations
@@ -82,13 +89,17 @@ GRID_STEP = 4  # pixels between sampled flow points on the work grid
 BAND_ROWS = 3  # grid rows per band (12 work pixels: 20 bands at 240 rows)
 CAUCHY_PX = 1.0  # Cauchy scale of the per-band rotation fit, work pixels
 FB_PX = 1.0  # forward-backward error above which a flow point is dropped, work pixels
-MIN_BAND_WEIGHT = 0.2  # bands with fewer inliers (share of points) are dropped
+MIN_TEXTURE = 5e-5  # cornerMinEigenVal (5x5 block, 3x3 Sobel, 8-bit frames) below which a point counts as flat
+MIN_BAND_WEIGHT = 0.05  # bands with fewer textured inliers (share of their points) are dropped
 
-MAX_FREQ = 2.5  # highest shake frequency modelled, cycles per frame period
+MAX_FREQ = 4.0  # highest shake frequency modelled, cycles per frame period (120 Hz at 30 fps)
+MIN_FREQ = 0.04
 FREQ_STEP = 0.02
 MIN_GAIN = 0.3  # frequencies whose frame-to-frame gain 2 |sin(pi f)| is lower are excluded
-FREQS_ALL = np.arange(0.04, MAX_FREQ + 1e-9, FREQ_STEP)  # frequency grid, cycles per frame period
-N_SINES = 3  # sinusoids per axis
+FREQS = np.arange(MIN_FREQ, MAX_FREQ + 1e-9, FREQ_STEP)  # frequency grid, cycles per frame period
+N_SINES = 3  # sinusoids per axis and window
+WINDOW_PAIRS = 30  # pairs per separately fitted window
+MIN_PAIR_SHARE = 0.3  # a pair with fewer usable bands (a cut, a flow failure) splits the windows
 IRLS_ITERS = 2
 CAUCHY_NOISE = 2.0  # Cauchy scale of the trajectory residuals, in noise standard deviations
 
@@ -171,7 +182,19 @@ def _work_frames(frames: Sequence[np.ndarray], width: int) -> list[np.ndarray]:
     return out
 
 
-def _band_rotations(flow: np.ndarray, back: np.ndarray, focal: float) -> tuple[np.ndarray, ...]:
+def texture_mask(grey: np.ndarray) -> np.ndarray:
+    """[h, w] bool: where a uint8 work frame has texture that optical flow can lock on to.
+
+    The smallest eigenvalue of the local structure tensor (cv2.cornerMinEigenVal, 5x5) above
+    MIN_TEXTURE: DIS fills flat areas (sky, blank walls) by smooth interpolation that passes
+    the forward-backward check and is wrong, so those points are dropped outright.
+    """
+    return cv2.cornerMinEigenVal(grey, 5, 3) > MIN_TEXTURE
+
+
+def _band_rotations(
+    flow: np.ndarray, back: np.ndarray, focal: float, textured: np.ndarray | None = None
+) -> tuple[np.ndarray, ...]:
     """Robust small-rotation fit of each row band of one forward flow field.
 
     A camera rotating by a small vector (dx, dy, dz) (pitch, yaw, roll; rad) moves the pixel at
@@ -202,6 +225,8 @@ def _band_rotations(flow: np.ndarray, back: np.ndarray, focal: float) -> tuple[n
     fb = cv2.remap(back, land_x, land_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=(1e4, 1e4))
     ok = np.hypot(f[..., 0] + fb[..., 0], f[..., 1] + fb[..., 1]) < FB_PX
     ok &= (land_x >= 0) & (land_x <= w - 1) & (land_y >= 0) & (land_y <= h - 1)
+    if textured is not None:
+        ok &= textured[ys][:, xs]
     xn, yn = (xx - (w - 1) / 2.0) / focal, (yy - (h - 1) / 2.0) / focal
     shape = (nb, BAND_ROWS * len(xs))
     ju = (np.stack([xn * yn, -(1 + xn * xn), yn], -1) * focal).reshape(*shape, 3)
@@ -230,36 +255,76 @@ def band_observations(
     ``focal_px`` is the focal length in pixels of the given frames (None: their width).
     """
     grey = _work_frames(frames, work_width)
-    h, w = grey[0].shape
-    focal = float(w if focal_px is None else focal_px * w / frames[0].shape[1])
+    focal = float(grey[0].shape[1] if focal_px is None else focal_px * grey[0].shape[1] / frames[0].shape[1])
+    return grey_observations([grey], focal)
+
+
+def grey_observations(segments: Sequence[Sequence[np.ndarray]], focal: float) -> BandObservations:
+    """Band observations of runs of consecutive single-channel uint8 work frames (all one size).
+
+    ``segments``: each a run of consecutive frames (e.g. windows sampled across a long clip);
+    between two runs a pair of zero weight is inserted, so :func:`windows` never fits across
+    them. ``focal``: focal length in work pixels.
+    """
+    h, w = segments[0][0].shape
     dis = make_dis(DIS_PRESET)
     deltas, y_own, y_other, weight = [], [], [], []
-    for k in range(len(grey) - 1):
-        fwd = _dis_flow(dis, grey[k], grey[k + 1])
-        back = _dis_flow(dis, grey[k + 1], grey[k])
-        d, yc, vbar, wt = _band_rotations(fwd, back, focal)
-        # A row's capture time refers to its centre: work row y covers [y, y + 1) of H rows.
-        deltas.append(d)
-        y_own.append((yc + 0.5) / h)
-        y_other.append((yc + vbar + 0.5) / h)
-        weight.append(np.where(wt >= MIN_BAND_WEIGHT, wt, 0.0))
+    for n, grey in enumerate(segments):
+        if n and deltas:
+            deltas.append(np.zeros_like(deltas[-1]))
+            y_own.append(y_own[-1])
+            y_other.append(y_other[-1])
+            weight.append(np.zeros_like(weight[-1]))
+        for k in range(len(grey) - 1):
+            fwd = _dis_flow(dis, grey[k], grey[k + 1])
+            back = _dis_flow(dis, grey[k + 1], grey[k])
+            d, yc, vbar, wt = _band_rotations(fwd, back, focal, texture_mask(grey[k]))
+            # A row's capture time refers to its centre: work row y covers [y, y + 1) of H rows.
+            deltas.append(d)
+            y_own.append((yc + 0.5) / h)
+            y_other.append((yc + vbar + 0.5) / h)
+            weight.append(np.where(wt >= MIN_BAND_WEIGHT, wt, 0.0))
+    if not deltas:
+        raise ValueError("need at least one run of 2 frames")
     return BandObservations(np.stack(deltas), np.stack(y_own), np.stack(y_other), np.stack(weight), h, focal)
 
 
 # ----------------------------------------------------------------------------- trajectory fit
 
 
+def windows(obs: BandObservations, size: int = WINDOW_PAIRS) -> list[slice]:
+    """Pair ranges [slice] fitted separately: runs of usable pairs (a scene cut or a flow
+    failure ends a run), each cut into windows of about ``size`` pairs; runs shorter than
+    MIN_PAIRS are left out."""
+    usable = (obs.weight > 0).mean(1) >= MIN_PAIR_SHARE
+    out: list[slice] = []
+    k, p = 0, len(usable)
+    while k < p:
+        if not usable[k]:
+            k += 1
+            continue
+        end = k
+        while end < p and usable[end]:
+            end += 1
+        n = end - k
+        if n >= MIN_PAIRS:
+            parts = max(1, round(n / size))
+            edges = np.linspace(k, end, parts + 1).round().astype(int)
+            out.extend(slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:]))
+        k = end
+    return out
+
+
 def _design(obs: BandObservations, gamma: float, step: float) -> tuple[np.ndarray, np.ndarray]:
-    """Columns of the trajectory model for one gamma.
+    """Columns of the trajectory model of one window of pairs for one gamma.
 
     Increment of band b of pair k: S(t2) - S(t1) with t1 = k step + gamma y_own,
     t2 = (k + 1) step + gamma y_other (frame periods; ``step`` = periods between given frames).
 
     Returns the polynomial columns [M, 3] (S = t, t^2, t^3 on the window scaled to about
-    [-1/2, 1/2]) and the complex sinusoid columns [F, M]: exp(i w t2) - exp(i w t1) for every
-    frequency of FREQS_ALL whose gain over one frame step, 2 |sin(pi f step)|, reaches MIN_GAIN
-    (the real and imaginary parts are the increments of cos(w t) and sin(w t); M = P * B,
-    pair-major).
+    [-1/2, 1/2]) and the complex sinusoid columns [F, M] of every frequency of FREQS whose
+    gain over one frame step, 2 |sin(pi f step)|, reaches MIN_GAIN (the real and imaginary
+    parts are the increments of cos(w t) and sin(w t); M = P * B, pair-major).
     """
     p = obs.delta.shape[0]
     k = np.arange(p, dtype=np.float64)[:, None]
@@ -269,37 +334,40 @@ def _design(obs: BandObservations, gamma: float, step: float) -> tuple[np.ndarra
     centre = 0.5 * p * step
     a1, a2 = (t1 - centre) / span, (t2 - centre) / span
     poly = np.stack([a2 - a1, a2**2 - a1**2, a2**3 - a1**3], 1)
-    # exp(i 2 pi f t) for all f of the uniform grid by powers of one step (cumulative product).
-    f0, df = FREQS_ALL[0], FREQ_STEP
-    z = []
-    for t in (t1, t2):
-        e0 = np.exp(2j * np.pi * f0 * t)
-        ed = np.exp(2j * np.pi * df * t)
-        z.append(
-            e0[None, :]
-            * np.cumprod(np.concatenate([np.ones((1, len(t))), np.repeat(ed[None, :], len(FREQS_ALL) - 1, 0)]), 0)
-        )
-    sines = (z[1] - z[0])[2 * np.abs(np.sin(np.pi * FREQS_ALL * step)) >= MIN_GAIN]
+    sines = sine_columns(t1, t2, FREQS[2 * np.abs(np.sin(np.pi * FREQS * step)) >= MIN_GAIN])
     return poly, sines
 
 
-def _fit_axis(d: np.ndarray, w: np.ndarray, poly: np.ndarray, cand: np.ndarray, cand_gram: np.ndarray) -> np.ndarray:
+def sine_columns(t1: np.ndarray, t2: np.ndarray, freqs: np.ndarray) -> np.ndarray:
+    """Complex increment columns [F, M] of exp(i 2 pi f t) for the frequencies ``freqs`` [F]
+    (cycles per frame period) between the times t1, t2 [M]: real and imaginary parts are the
+    increments of cos and sin."""
+    return np.exp(2j * np.pi * freqs[:, None] * t2[None, :]) - np.exp(2j * np.pi * freqs[:, None] * t1[None, :])
+
+
+def _orth(x: np.ndarray) -> np.ndarray:
+    """An orthonormal basis [M, r] of the columns of x [M, C] (rank-revealing, unlike plain QR)."""
+    u, sv, _ = np.linalg.svd(x, full_matrices=False)
+    return u[:, sv > sv[0] * 1e-9] if sv.size and sv[0] > 0 else u[:, :0]
+
+
+def _fit_axis(d: np.ndarray, w: np.ndarray, base: np.ndarray, cand: np.ndarray, cand_gram: np.ndarray) -> np.ndarray:
     """Greedy sinusoid selection and IRLS for one axis; returns the residuals [M].
 
-    d [M] increments in noise units, w [M] weights (0 = unused), poly [M, 3] polynomial
-    columns, cand [M, 2F] the weighted candidate columns (cosine and sine increment of each
-    frequency, times sqrt(w)) and cand_gram [F, 2, 2] their per-frequency Gram blocks. Each
-    greedy step adds the frequency whose two columns, orthogonalised against the columns
+    d [M] increments in noise units, w [M] weights (0 = unused), base [M, C] the spline and
+    nuisance columns, cand [M, 2F] the weighted candidate columns (cosine and sine increment
+    of each frequency, times sqrt(w)) and cand_gram [F, 2, 2] their per-frequency Gram blocks.
+    Each greedy step adds the frequency whose two columns, orthogonalised against the columns
     chosen so far (q, orthonormal), remove the most residual energy: with r orthogonal to q,
     the gain is b^T G^-1 b with b = C_f^T r and G = C_f^T C_f - (q^T C_f)^T (q^T C_f).
     The chosen model is then refitted with Cauchy weights (outlier bands).
     """
     sw = np.sqrt(w)
     y = d * sw
-    chosen = [poly * sw[:, None]]
+    chosen = [base * sw[:, None]]
     nf = cand.shape[1] // 2
-    for _ in range(N_SINES):
-        q, _ = np.linalg.qr(np.concatenate(chosen, 1))
+    q = _orth(chosen[0])
+    for _ in range(N_SINES if nf else 0):
         r = y - q @ (q.T @ y)
         proj = (q.T @ cand).reshape(q.shape[1], nf, 2)
         gram = cand_gram - np.einsum("pfk,pfl->fkl", proj, proj) + 1e-9 * np.eye(2)
@@ -307,6 +375,7 @@ def _fit_axis(d: np.ndarray, w: np.ndarray, poly: np.ndarray, cand: np.ndarray, 
         gain = np.einsum("fk,fk->f", bvec, np.linalg.solve(gram, bvec[..., None])[..., 0])
         j = int(np.argmax(gain))
         chosen.append(cand[:, 2 * j : 2 * j + 2])
+        q = _orth(np.concatenate(chosen, 1))
     x = np.concatenate(chosen, 1) / np.where(sw > 0, sw, 1.0)[:, None]  # back to unweighted columns
     wt = w.copy()
     for _ in range(IRLS_ITERS + 1):
@@ -320,21 +389,25 @@ def _fit_axis(d: np.ndarray, w: np.ndarray, poly: np.ndarray, cand: np.ndarray, 
 def _pair_costs(
     obs: BandObservations, data: np.ndarray, w: np.ndarray, gamma: float, step: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Robust cost [P] of each pair and residuals [M, 3] for one gamma (data [M, 3] in noise units).
+    """Robust cost [P] of each pair of one window and residuals [M, 3] for one gamma (data [M, 3] in noise units).
 
     The cost of a band is the Cauchy loss log(1 + (r / CAUCHY_NOISE)^2) summed over the axes,
     weighted by the band's inlier share; a pair's cost sums its bands.
     """
-    poly, sines = _design(obs, gamma, step)
+    base, sines = _design(obs, gamma, step)
     sw = np.sqrt(w)
     cand = np.empty((len(w), 2 * len(sines)))
     cand[:, 0::2] = (sines.real * sw).T
     cand[:, 1::2] = (sines.imag * sw).T
     c3 = cand.reshape(len(w), -1, 2)
     cand_gram = np.einsum("mfk,mfl->fkl", c3, c3)
-    res = np.stack([_fit_axis(data[:, c], w, poly, cand, cand_gram) for c in range(3)], 1)
+    res = np.stack([_fit_axis(data[:, c], w, base, cand, cand_gram) for c in range(3)], 1)
     cost = (w[:, None] * np.log1p((res / CAUCHY_NOISE) ** 2)).sum(1)
     return cost.reshape(obs.delta.shape[:2]).sum(1), res
+
+
+def _window(obs: BandObservations, sl: slice) -> BandObservations:
+    return BandObservations(obs.delta[sl], obs.y_own[sl], obs.y_other[sl], obs.weight[sl], obs.height, obs.focal)
 
 
 def _t_stats(costs: np.ndarray, best: int) -> np.ndarray:
@@ -352,22 +425,48 @@ def _t_stats(costs: np.ndarray, best: int) -> np.ndarray:
     return diff.mean(1) / np.maximum(se, 1e-9 * (np.abs(diff).mean() + 1e-12))
 
 
+def _noise_scale(obs: BandObservations) -> np.ndarray:
+    """Per-axis noise [3] of the band increments: robust spread of their band-to-band second difference."""
+    return 1.4826 * np.median(np.abs(np.diff(obs.delta, 2, axis=1)), axis=(0, 1)) / math.sqrt(6) + 1e-12
+
+
 def readout_profile(
-    obs: BandObservations, frame_step: float = 1.0, gammas: np.ndarray = GAMMAS
+    obs: BandObservations, frame_step: float = 1.0, gammas: np.ndarray = GAMMAS, parts: list[slice] | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Per-pair costs [G, P] of the candidate readouts ``gammas`` [G] and the noise scales [3] (step 3).
+    """Per-pair costs [G, P'] of the candidate readouts ``gammas`` [G] over the pairs of the
+    windows ``parts`` (default :func:`windows`; P' pairs in all) and the noise scales [3] (step 3).
 
     Noise units: each axis is scaled by the robust spread (1.4826 MAD) of its residuals at the
     best candidate of a first pass, itself scaled by the band-to-band noise of the increments.
     """
-    d = obs.delta.reshape(-1, 3)
-    w = obs.weight.reshape(-1)
-    scale = 1.4826 * np.median(np.abs(np.diff(obs.delta, 2, axis=1)), axis=(0, 1)) / math.sqrt(6) + 1e-12
-    first = [_pair_costs(obs, d / scale, w, float(g), frame_step) for g in gammas]
+    parts = windows(obs) if parts is None else parts
+    scale = _noise_scale(obs)
+    first = [_window_costs(obs, parts, frame_step, float(g), scale, residuals=True) for g in gammas]
     best = int(np.argmin([c.sum() for c, _ in first]))
-    res = first[best][1]
+    res, w = first[best][1], np.concatenate([obs.weight[sl].ravel() for sl in parts])
     scale = scale * (1.4826 * np.median(np.abs(res[w > 0]), 0) + 1e-12)
-    return _costs_with_scale(obs, frame_step, gammas, scale), scale
+    return _costs_with_scale(obs, frame_step, gammas, scale, parts), scale
+
+
+def _window_costs(
+    obs: BandObservations, parts: list[slice], step: float, gamma: float, scale: np.ndarray, residuals: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-pair costs [P'] of one gamma over the windows, and (``residuals``) the residuals [M', 3]."""
+    costs, res = [], []
+    for sl in parts:
+        win = _window(obs, sl)
+        c, r = _pair_costs(win, win.delta.reshape(-1, 3) / scale, win.weight.reshape(-1), gamma, step)
+        costs.append(c)
+        if residuals:
+            res.append(r)
+    return np.concatenate(costs), (np.concatenate(res) if residuals else np.zeros((0, 3)))
+
+
+def _costs_with_scale(
+    obs: BandObservations, step: float, gammas: np.ndarray, scale: np.ndarray, parts: list[slice]
+) -> np.ndarray:
+    """Per-pair costs [G, P'] of candidates ``gammas`` with given per-axis noise scales [3]."""
+    return np.stack([_window_costs(obs, parts, step, float(g), scale)[0] for g in gammas])
 
 
 def shake_px(obs: BandObservations) -> float:
@@ -398,59 +497,71 @@ def estimate_readout(
     *,
     focal_px: float | None = None,
     frame_step: int = 1,
-    max_frames: int = 120,
+    max_frames: int | None = None,
     work_width: int = WORK_WIDTH,
 ) -> ReadoutEstimate:
-    """Estimate the rolling-shutter readout of a clip from its first frames (module docstring).
+    """Estimate the rolling-shutter readout of a clip from its frames (module docstring).
 
     Args:
         frames: consecutive HxWx3 uint8 RGB frames (top-to-bottom scan), any size; at least 2
-            (a single pair can never tell, see the module docstring), best 30-90 (1-3 s) with
-            some camera shake. Only the first ``max_frames`` are used.
+            (a single pair can never tell, see the module docstring), best 1-10 s with motion
+            that changes (a pan that starts, slows or turns, handheld sway, shake).
         focal_px: focal length in pixels of these frames (None: the frame width, ~53 degrees
             across); it only scales the rotation model of each band.
         frame_step: frame periods between consecutive given frames (2 if every other frame of
             the video is passed). The readout is returned in periods of the video itself.
-        max_frames: look-ahead bound.
+        max_frames: use only the first ``max_frames`` (None: all).
         work_width: columns the flows are computed on.
 
     Returns:
         A :class:`ReadoutEstimate`: ``value`` in [0, 1] or None with a one-line ``reason``.
     """
-    frames = list(frames[:max_frames])
+    frames = list(frames[:max_frames] if max_frames else frames)
     _check(frames, frame_step)
-    n_pairs = len(frames) - 1
-    if n_pairs < MIN_PAIRS:
+    if len(frames) - 1 < MIN_PAIRS:
         return ReadoutEstimate(
             None,
             (0.0, 1.0),
             f"cannot tell from {len(frames)} frames: the readout shows in how the motion changes "
             f"from pair to pair, which needs at least {MIN_PAIRS + 1} frames",
-            n_pairs=n_pairs,
+            n_pairs=len(frames) - 1,
         )
-    obs = band_observations(frames, focal_px, work_width)
-    if (obs.weight > 0).mean() < 0.3:
+    return estimate_from_observations(band_observations(frames, focal_px, work_width), frame_step)
+
+
+def estimate_from_observations(obs: BandObservations, frame_step: int = 1) -> ReadoutEstimate:
+    """Steps 3-4 of the module docstring on band observations (:func:`band_observations`)."""
+    n_pairs = obs.delta.shape[0]
+    parts = windows(obs)
+    used = sum(sl.stop - sl.start for sl in parts)
+    if used < MIN_PAIRS:
         return ReadoutEstimate(
             None,
             (0.0, 1.0),
-            "cannot tell: too few reliable flow measurements (little texture, or motion too fast)",
+            "cannot tell: too few reliable flow measurements (little texture, motion too fast, or cuts)",
             n_pairs=n_pairs,
         )
-    if shake_px(obs) < SHAKE_PX:
-        # Steady or uniformly accelerating motion: its only trace of the readout is a row
-        # pattern that stays the same from pair to pair, which parallax (depth that changes
-        # along the rows) and lens geometry produce as well (measured: confident wrong values
-        # on the simulator's accelerating clips). Say so rather than guess.
+    # Only windows with shake carry the readout here; steady ones would only dilute the test.
+    # A window shaking less than a fifth as much as the shakiest one adds more noise than signal.
+    shake = [shake_px(_window(obs, sl)) for sl in parts]
+    bar = max(SHAKE_PX, 0.2 * max(shake))
+    parts = [sl for sl, sh in zip(parts, shake) if sh >= bar]
+    if not parts:
+        # Steady or smoothly accelerating motion: its only trace of the readout is a row
+        # pattern that follows the acceleration, which parallax (depth that changes along the
+        # rows) and lens geometry can mimic; this model does not separate them yet (measured:
+        # confident wrong values on the simulator's accelerating clips). Say so rather than guess.
         return ReadoutEstimate(
             None,
             (0.0, 1.0),
             "cannot tell: the camera moves smoothly (a steady pan or a slow acceleration, "
-            "no shake); the readout does not show in such motion",
+            "no shake); this estimator reads the readout from shake",
             n_pairs=n_pairs,
         )
     step = float(frame_step)
     gammas = GAMMAS
-    costs, scale = readout_profile(obs, step, gammas)
+    used = sum(sl.stop - sl.start for sl in parts)
+    costs, scale = readout_profile(obs, step, gammas, parts)
     # Refine around the coarse local minima, with the same noise scales.
     total = costs.sum(1)
     extra = set()
@@ -462,7 +573,7 @@ def estimate_readout(
     if extra:
         more = np.array(sorted(extra))
         grid = np.concatenate([gammas, more])
-        costs = np.concatenate([costs, _costs_with_scale(obs, step, more, scale)])
+        costs = np.concatenate([costs, _costs_with_scale(obs, step, more, scale, parts)])
         order = np.argsort(grid)
         grid, costs = grid[order], costs[order]
     total = costs.sum(1)
@@ -470,45 +581,50 @@ def estimate_readout(
     t = _t_stats(costs, best)
     ok = t < T_CRIT
     profile = np.stack([grid, t], 1)
-    # Local minima that are not excluded; prefer the largest gamma (lowest shake frequency).
     cands = [i for i in _local_minima(total) if ok[i]]
-    pick = max(cands) if cands else best
-    lo = pick
-    while lo > 0 and ok[lo - 1]:
-        lo -= 1
-    hi = pick
-    while hi < len(grid) - 1 and ok[hi + 1]:
-        hi += 1
+    runs = _runs(ok)
+    # Separate runs of readouts that fit: a single-frequency shake's aliases (module docstring).
+    fitting = [r for r in runs if any(r[0] <= i <= r[1] for i in cands)] or [(best, best)]
+    lo, hi = fitting[0][0], fitting[-1][1]
     interval = (float(grid[lo]), float(grid[hi]))
-    alternatives = tuple(float(grid[i]) for i in cands if i < lo)
+    if len(fitting) > 1:
+        values = [float(grid[min(range(a, b + 1), key=lambda i: total[i])]) for a, b in fitting]
+        reason = (
+            "cannot tell which of these readouts it is: "
+            + ", ".join(f"{v:.2f}" for v in values)
+            + " (a one-frequency shake looks the same at each; a pan that starts or stops would tell)"
+        )
+        return ReadoutEstimate(None, interval, reason, tuple(values), used, profile)
     if interval[1] - interval[0] > MAX_WIDTH:
         reason = (
             f"cannot tell: readouts from {interval[0]:.2f} to {interval[1]:.2f} explain the motion equally well "
-            "(too little shake)"
+            "(steady motion: a pan that starts, stops or turns, or some shake, would tell)"
         )
-        return ReadoutEstimate(None, interval, reason, alternatives, n_pairs, profile)
-    value = float(grid[pick])
+        return ReadoutEstimate(None, interval, reason, (), used, profile)
+    value = float(grid[best]) if lo <= best <= hi else float(grid[min(range(lo, hi + 1), key=lambda i: total[i])])
     reason = f"readout {value:.2f} (fits from {interval[0]:.2f} to {interval[1]:.2f})"
-    if alternatives:
-        reason += (
-            "; a faster shake with readout "
-            + ", ".join(f"{a:.2f}" for a in alternatives)
-            + " would fit too (the slower is taken)"
-        )
-    return ReadoutEstimate(value, interval, reason, alternatives, n_pairs, profile)
+    return ReadoutEstimate(value, interval, reason, (), used, profile)
+
+
+def _runs(ok: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last) index of every run of True in ``ok``."""
+    out, i, n = [], 0, len(ok)
+    while i < n:
+        if ok[i]:
+            j = i
+            while j + 1 < n and ok[j + 1]:
+                j += 1
+            out.append((i, j))
+            i = j + 1
+        else:
+            i += 1
+    return out
 
 
 def _local_minima(total: np.ndarray) -> list[int]:
     """Indices of the local minima (plateaus included) of a 1-D profile."""
     n = len(total)
     return [i for i in range(n) if (i == 0 or total[i] <= total[i - 1]) and (i == n - 1 or total[i] <= total[i + 1])]
-
-
-def _costs_with_scale(obs: BandObservations, step: float, gammas: np.ndarray, scale: np.ndarray) -> np.ndarray:
-    """Per-pair costs [G, P] of candidates ``gammas`` with given per-axis noise scales [3]."""
-    d = obs.delta.reshape(-1, 3) / scale
-    w = obs.weight.reshape(-1)
-    return np.stack([_pair_costs(obs, d, w, float(g), step)[0] for g in gammas])
 
 
 def _check(frames: list[np.ndarray], frame_step: int) -> None:
