@@ -3,7 +3,9 @@
 Python API (frames are HxWx3 uint8 RGB numpy arrays, top-to-bottom scan)::
 
     import rsfix
-    corrector = rsfix.build_corrector("auto")          # or "flow", "wobble", "sunet", "hybrid"
+    rsfix.correct_video("in.mp4", "out.mp4")           # a whole file; readout="auto" resolves it as the CLI does
+
+    corrector = rsfix.build_corrector("auto", readout=0.8)   # frames: a number (estimate_readout(frames) finds one)
     fixed = list(rsfix.correct_frames(frames, corrector))
 
     model, info = rsfix.load_model("weights/rsfix-sunet-synth.safetensors")  # or an official pre_net_G.pth
@@ -23,6 +25,8 @@ from rsfix._version import __version__
 __all__ = [
     "__version__",
     "build_corrector",
+    "correct_video",
+    "estimate_readout",
     "method_names",
     "load_model",
     "SUNetPredictor",
@@ -36,6 +40,7 @@ __all__ = [
 
 _LAZY = {
     "build_corrector": "rsfix.methods.registry",
+    "correct_video": "rsfix.pipeline.videos",
     "estimate_readout": "rsfix.methods.flow.readout",
     "method_names": "rsfix.methods.registry",
     "load_model": "rsfix.methods.sunet.predictor",
@@ -47,6 +52,11 @@ _LAZY = {
     "Corrector": "rsfix.methods.base",
     "Scan": "rsfix.pipeline.scan",
 }
+
+
+def __dir__() -> list[str]:
+    # The lazy names too, so completion and help(rsfix) show the API.
+    return sorted(set(globals()) | set(_LAZY))
 
 
 def __getattr__(name: str) -> Any:

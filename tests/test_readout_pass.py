@@ -81,7 +81,8 @@ def test_a_file_is_estimated_from_all_of_it_a_pipe_from_its_first_frames(steady_
     r = runner.invoke(app, ["readout", str(steady_then_shaky), "--json"])
     assert r.exit_code == 0, r.output
     (out,) = json.loads(r.stdout)
-    assert out["frames"] == 130 and out["basis"] == "the whole clip"
+    # 130 frames: sampled windows spread over the whole clip, the last one in the shaky end.
+    assert out["frames"] >= 96 and out["segments"][0][0] == 0 and out["segments"][-1][1] == 129, out
     best = out["readout"] if out["readout"] is not None else max(out["alternatives"])
     assert abs(best - 0.62) <= 0.05, out
     assert out["interval"][0] <= 0.62 <= out["interval"][1]
@@ -161,3 +162,20 @@ def test_readout_command_text_and_errors(tmp_path) -> None:
     assert "cannot tell" in r.stdout and "what would tell" in r.stdout
     r = runner.invoke(app, ["readout", str(tmp_path / "missing.mp4")])
     assert r.exit_code == 1 and "no such file" in r.stderr
+
+
+def test_python_api_resolves_the_readout_as_the_cli_does(steady_then_shaky: Path, tmp_path) -> None:
+    import rsfix
+
+    out = tmp_path / "fixed.mkv"
+    summary = rsfix.correct_video(steady_then_shaky, out, method="flow")
+    assert summary["frames"] == 130 and out.stat().st_size > 0
+    assert summary["readout_source"] == "estimate" and abs(summary["readout"] - 0.62) <= 0.05, summary
+    assert any("across the clip" in n or "whole clip" in n for n in summary["notes"]), summary["notes"]
+    told = rsfix.correct_video(steady_then_shaky, out, method="flow", readout="20ms", overwrite=True)
+    assert told["readout_source"] == "user" and abs(told["readout"] - 0.6) < 1e-6
+    with pytest.raises(ValueError, match="exists"):
+        rsfix.correct_video(steady_then_shaky, out, method="flow", readout=0.5)
+    with pytest.raises(ValueError, match="is the input"):
+        rsfix.correct_video(steady_then_shaky, steady_then_shaky, method="flow", overwrite=True)
+    assert "correct_video" in dir(rsfix)

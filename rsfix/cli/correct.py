@@ -193,39 +193,18 @@ def _build_one(s: Settings, readout: float) -> "Corrector":
 def _per_input(s: Settings) -> Any:
     """A :data:`rsfix.pipeline.job.CorrectorFor` that resolves ``--readout`` for each input: a
     file by a pass over the whole clip, a pipe or an image folder from its first frames."""
-    from rsfix.methods.readout import resolve_readout
     from rsfix.methods.readout_profiles import ProfileError
-    from rsfix.pipeline.scan import to_top_to_bottom
-    from rsfix.video.camera import read_camera_mode
+    from rsfix.pipeline.videos import readout_corrector_for
 
-    def make(head: Any, info: Any, src: str) -> tuple["Corrector", list[str], dict[str, Any]]:
-        frames = [to_top_to_bottom(f, s.job.scan) for f in head]
-        estimate = camera = None
-        if src != STDIO and Path(src).is_file():
-            camera = read_camera_mode(src)
-            estimate = lambda: file_estimate(src, s.job.scan, s.options.focal_px)  # noqa: E731
+    make = readout_corrector_for(lambda value: _build_one(s, value), s.readout, s.job.scan, s.options.focal_px)  # type: ignore[arg-type]
+
+    def checked(head: Any, info: Any, src: str) -> Any:
         try:
-            r = resolve_readout(s.readout, frames, info.fps, estimate=estimate, camera=camera)  # type: ignore[arg-type]
+            return make(head, info, src)
         except (ValueError, ProfileError) as e:
             raise UserError(str(e)) from None
-        return _build_one(s, r.value), list(r.notes), r.details()
 
-    return make
-
-
-def file_estimate(src: str, scan: Any, focal_px: float | None) -> tuple[Any, str]:
-    """The whole-file readout pass of ``src`` and a phrase saying what it rests on."""
-    from rsfix.methods.flow.readout import ReadoutEstimate
-    from rsfix.pipeline.readout_pass import WINDOW, estimate_file_readout
-    from rsfix.video.reader import av_errors
-
-    try:
-        res = estimate_file_readout(src, scan=scan, focal_px=focal_px)
-    except (ValueError, OSError, *av_errors()) as e:
-        return ReadoutEstimate(None, (0.0, 1.0), f"cannot tell: the readout pass could not read the file ({e})"), "it"
-    if res.frames >= res.total:
-        return res.estimate, f"the whole clip ({res.frames} frames)"
-    return res.estimate, f"{len(res.segments)} windows of {WINDOW} frames across the clip ({res.frames} of {res.total})"
+    return checked
 
 
 def _batch_size(text: str) -> int | None:

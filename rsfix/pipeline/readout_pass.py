@@ -6,7 +6,8 @@ is estimated from all of it before it is corrected: a separate, cheap decode at
 decode and little else), in sensor orientation, fed to the same motion model the estimator
 uses (:func:`rsfix.methods.flow.readout.grey_observations`). Clips longer than
 :data:`MAX_FRAMES` are sampled: :data:`WINDOW` consecutive frames at evenly spaced starts.
-Pipes cannot be read twice: they keep the bounded look-ahead of the first frames.
+Pipes cannot be read twice: they keep the bounded look-ahead of the first frames. Only the
+shakiest windows are fitted (:data:`rsfix.methods.flow.readout.MAX_FIT_WINDOWS`).
 """
 
 from __future__ import annotations
@@ -18,9 +19,10 @@ import numpy as np
 
 from rsfix.methods.flow.readout import WORK_WIDTH, ReadoutEstimate, estimate_from_observations, grey_observations
 from rsfix.pipeline.scan import Scan, to_top_to_bottom
+from rsfix.video.reader import probe
 
-MAX_FRAMES = 900  # frames estimated from (30 s at 30 fps); longer clips are sampled in windows
-WINDOW = 60  # consecutive frames per sampled window
+MAX_FRAMES = 144  # frames estimated from; longer clips are sampled in windows (measured cost: docs/flow-method.md)
+WINDOW = 48  # consecutive frames per sampled window (32 measured too short for a 0.7-cycle shake)
 
 
 @dataclass(frozen=True)
@@ -76,7 +78,8 @@ def estimate_file_readout(
         ow = ch if transposed else cw
         s = min(1.0, WORK_WIDTH / ow)
         size = (max(32, round(cw * s)), max(32, round(ch * s)))
-        plan = _plan(stream.frames or None, max_frames, window)
+        # Matroska and pipes-turned-files declare no count: the duration x rate estimate will do.
+        plan = _plan(stream.frames or probe(path).frames, max_frames, window)
         segments: list[list[np.ndarray]] = [[] for _ in plan]
         k = -1
         for k, frame in enumerate(container.decode(stream)):

@@ -99,6 +99,7 @@ MIN_GAIN = 0.3  # frequencies whose frame-to-frame gain 2 |sin(pi f)| is lower a
 FREQS = np.arange(MIN_FREQ, MAX_FREQ + 1e-9, FREQ_STEP)  # frequency grid, cycles per frame period
 N_SINES = 3  # sinusoids per axis and window
 WINDOW_PAIRS = 30  # pairs per separately fitted window
+MAX_FIT_WINDOWS = 2  # windows fitted at most (the shakiest)
 MIN_PAIR_SHARE = 0.3  # a pair with fewer usable bands (a cut, a flow failure) splits the windows
 IRLS_ITERS = 2
 CAUCHY_NOISE = 2.0  # Cauchy scale of the trajectory residuals, in noise standard deviations
@@ -334,7 +335,7 @@ def _design(obs: BandObservations, gamma: float, step: float) -> tuple[np.ndarra
     centre = 0.5 * p * step
     a1, a2 = (t1 - centre) / span, (t2 - centre) / span
     poly = np.stack([a2 - a1, a2**2 - a1**2, a2**3 - a1**3], 1)
-    sines = sine_columns(t1, t2, FREQS[2 * np.abs(np.sin(np.pi * FREQS * step)) >= MIN_GAIN])
+    sines = sine_columns(t1, t2, FREQS)[2 * np.abs(np.sin(np.pi * FREQS * step)) >= MIN_GAIN]
     return poly, sines
 
 
@@ -342,6 +343,16 @@ def sine_columns(t1: np.ndarray, t2: np.ndarray, freqs: np.ndarray) -> np.ndarra
     """Complex increment columns [F, M] of exp(i 2 pi f t) for the frequencies ``freqs`` [F]
     (cycles per frame period) between the times t1, t2 [M]: real and imaginary parts are the
     increments of cos and sin."""
+    df = np.diff(freqs)
+    if len(freqs) > 2 and np.allclose(df, df[0]):
+        # A uniform grid: exp(i w_f t) by powers of one step (a cumulative product, ~4x faster than exp).
+        out = []
+        for t in (t1, t2):
+            e = np.empty((len(freqs), len(t)), np.complex128)
+            e[0] = np.exp(2j * np.pi * freqs[0] * t)
+            e[1:] = np.exp(2j * np.pi * df[0] * t)[None, :]
+            out.append(np.cumprod(e, axis=0))
+        return out[1] - out[0]
     return np.exp(2j * np.pi * freqs[:, None] * t2[None, :]) - np.exp(2j * np.pi * freqs[:, None] * t1[None, :])
 
 
@@ -441,7 +452,8 @@ def readout_profile(
     """
     parts = windows(obs) if parts is None else parts
     scale = _noise_scale(obs)
-    first = [_window_costs(obs, parts, frame_step, float(g), scale, residuals=True) for g in gammas]
+    # The calibration pass only needs the neighbourhood of the best fit: every other candidate.
+    first = [_window_costs(obs, parts, frame_step, float(g), scale, residuals=True) for g in gammas[::2]]
     best = int(np.argmin([c.sum() for c, _ in first]))
     res, w = first[best][1], np.concatenate([obs.weight[sl].ravel() for sl in parts])
     scale = scale * (1.4826 * np.median(np.abs(res[w > 0]), 0) + 1e-12)
@@ -546,6 +558,8 @@ def estimate_from_observations(obs: BandObservations, frame_step: int = 1) -> Re
     shake = [shake_px(_window(obs, sl)) for sl in parts]
     bar = max(SHAKE_PX, 0.2 * max(shake))
     parts = [sl for sl, sh in zip(parts, shake) if sh >= bar]
+    # The readout is one number per clip: the shakiest MAX_FIT_WINDOWS windows carry it (cost).
+    parts = sorted(sorted(parts, key=lambda sl: -shake_px(_window(obs, sl)))[:MAX_FIT_WINDOWS], key=lambda sl: sl.start)
     if not parts:
         # Steady or smoothly accelerating motion: its only trace of the readout is a row
         # pattern that follows the acceleration, which parallax (depth that changes along the
