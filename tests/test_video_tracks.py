@@ -12,7 +12,7 @@ from pathlib import Path
 import av
 import numpy as np
 import pytest
-from media import run_ffmpeg
+from media import make_clip, run_ffmpeg
 from typer.testing import CliRunner
 
 from rsfix.cli.main import app
@@ -233,6 +233,7 @@ def test_ten_bit_hdr_comes_out_ten_bit_hevc_with_its_colour_tags(tmp_path: Path)
     with av.open(str(out)) as c:
         cc = c.streams.video[0].codec_context
         assert cc.name == "hevc" and cc.pix_fmt == "yuv420p10le"
+        assert cc.codec_tag == "hvc1"  # what Apple's players need (the muxer's default is hev1)
         assert (int(cc.color_primaries), int(cc.color_trc), int(cc.colorspace)) == (9, 16, 9)
     # Converted back with the same BT.2020 matrix: the colours are the input's.
     right, wrong = _colour_errors(src, out)
@@ -270,3 +271,51 @@ def test_full_range_bt601_input_keeps_its_colours(tmp_path: Path) -> None:
         assert int(cc.colorspace) == 5 and int(cc.color_range) == 2
     right, wrong = _colour_errors(src, out)
     assert right < 0.3 * wrong, (right, wrong)
+
+
+def test_phone_make_and_model_survive_into_mov_and_mp4(tmp_path: Path) -> None:
+    from rsfix.video.camera import read_camera_mode
+
+    src = tmp_path / "phone.mov"
+    make_clip(
+        src,
+        extra=[
+            "-movflags",
+            "use_metadata_tags",
+            "-metadata",
+            "com.apple.quicktime.make=Apple",
+            "-metadata",
+            "com.apple.quicktime.model=iPhone 12",
+        ],
+    )
+    assert read_camera_mode(str(src)).model == "iPhone 12"
+    for name in ("o.mov", "o.mp4"):
+        correct(src, tmp_path / name, "--readout", "0")
+        mode = read_camera_mode(str(tmp_path / name))
+        assert (mode.make, mode.model) == ("Apple", "iPhone 12"), name
+
+
+def test_an_empty_file_says_so(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from rsfix.cli.main import app
+
+    (tmp_path / "empty.mp4").write_bytes(b"")
+    r = CliRunner().invoke(app, ["correct", str(tmp_path / "empty.mp4"), "-o", str(tmp_path / "o.mp4")])
+    assert r.exit_code == 1 and "empty file" in r.stderr and r.stderr.count("\n") == 1, r.stderr
+
+
+def test_webm_output_takes_a_codec_webm_can_hold(tmp_path: Path) -> None:
+    src = make_clip(tmp_path / "in.mp4", audio=True)
+    summary = correct(src, tmp_path / "o.webm")
+    with av.open(str(tmp_path / "o.webm")) as c:
+        assert c.streams.video[0].codec_context.name == "vp9"
+        assert c.streams.audio[0].codec_context.name == "opus"
+    assert not any("libx265" in n for n in summary["notes"])
+    deep = make_clip(
+        tmp_path / "deep.mkv", codec="libx265", pix_fmt="yuv420p10le", extra=["-x265-params", "log-level=error"]
+    )
+    correct(deep, tmp_path / "deep.webm")
+    with av.open(str(tmp_path / "deep.webm")) as c:
+        cc = c.streams.video[0].codec_context
+        assert cc.codec.id == av.Codec("libsvtav1", "w").id and cc.pix_fmt == "yuv420p10le"  # AV1, whatever decodes it

@@ -156,6 +156,8 @@ def _open_input(source: Source) -> "av.container.InputContainer":
             raise VideoError(f"{name}: no such file")
         if path.is_dir():
             raise VideoError(f"{name}: is a folder, not a video file")
+        if path.stat().st_size == 0:
+            raise VideoError(f"{name}: empty file (0 bytes)")
         target: str | BinaryIO = str(path)
     else:
         target = sys.stdin.buffer if source == STDIO else source  # type: ignore[assignment]

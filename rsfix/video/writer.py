@@ -62,20 +62,29 @@ PRESET_CODECS = frozenset({"libx264", "libx264rgb", "libx265"})
 STREAM_FORMAT = "matroska"
 # What a deep (10-bit+) input is written as by default: HEVC, which players decode in 10 bits.
 DEEP_CODEC, DEEP_PIX_FMT = "libx265", "yuv420p10le"
+# WebM holds only VP8/VP9/AV1: VP9 for 8-bit input; AV1 for deeper (this PyAV build's
+# libvpx-vp9 has no 10-bit formats, libsvtav1 has yuv420p10le), as ffmpeg's own webm default.
+WEBM_CODEC, WEBM_DEEP_CODEC = "libvpx-vp9", "libsvtav1"
 # Video stream tags worth keeping (the muxers write encoder and handler names themselves;
 # the rotation travels as a display matrix).
 VIDEO_TAGS = ("language", "title", "timecode")
 
 
-def resolve_encoding(info: VideoInfo, codec: str = "auto", pix_fmt: str = "auto") -> tuple[str, str, str | None]:
+def resolve_encoding(
+    info: VideoInfo, codec: str = "auto", pix_fmt: str = "auto", container: str | None = None
+) -> tuple[str, str, str | None]:
     """(codec, pix_fmt, note) for an output of ``info``'s video; ``auto`` picks what the module doc says.
 
-    The note (or None) says why a deep input comes out 8-bit (an explicit 8-bit codec or format).
+    ``container``: the output's format name (``webm`` takes VP9 / AV1 by default). The note (or
+    None) says why a deep input comes out 8-bit (an explicit 8-bit codec or format).
     """
     import av
 
     deep = info.bit_depth > 8
-    if codec == "auto":
+    webm = container == "webm"
+    if codec == "auto" and webm:
+        codec = WEBM_DEEP_CODEC if deep and WEBM_DEEP_CODEC in av.codecs_available else WEBM_CODEC
+    elif codec == "auto":
         codec = DEEP_CODEC if deep and DEEP_CODEC in av.codecs_available else "libx264"
     note = None
     if pix_fmt == "auto":
@@ -95,9 +104,10 @@ def resolve_encoding(info: VideoInfo, codec: str = "auto", pix_fmt: str = "auto"
             if ten is not None:
                 pix_fmt = ten
             else:
+                better = WEBM_DEEP_CODEC if webm else DEEP_CODEC
                 note = (
                     f"{info.bit_depth}-bit input written as 8-bit ({codec} has no 10-bit 4:2:0 format; "
-                    "try --codec libx265)"
+                    f"try --codec {better})"
                 )
     elif deep and _bit_depth_of(pix_fmt) <= 8:
         note = f"{info.bit_depth}-bit input written as 8-bit (--pix-fmt {pix_fmt})"
@@ -128,6 +138,10 @@ def pad_to_even(frame: np.ndarray, even_w: bool, even_h: bool) -> np.ndarray:
     if not (pad_h or pad_w):
         return frame
     return np.pad(frame, ((0, pad_h), (0, pad_w), (0, 0)), mode="edge")
+
+
+QUICKTIME_FORMATS = ("mp4", "mov", "ipod", "ismv")
+QUICKTIME_SUFFIXES = (".mp4", ".mov", ".m4v")
 
 
 class VideoWriter(CloseOrAbort):
@@ -184,7 +198,10 @@ class VideoWriter(CloseOrAbort):
             raise ValueError(f"odd_size must be 'pad' or 'error', got {odd_size!r}")
         if info.fps <= 0:
             raise VideoError(f"{self.name}: invalid frame rate {info.fps}")
-        codec, pix_fmt, depth_note = resolve_encoding(info, codec, pix_fmt)
+        is_webm = container_format == "webm" or (
+            container_format is None and isinstance(target, (str, Path)) and str(target).lower().endswith(".webm")
+        )
+        codec, pix_fmt, depth_note = resolve_encoding(info, codec, pix_fmt, "webm" if is_webm else None)
         if depth_note:
             self.notes.append(depth_note)
         encoder = _check_codec(codec, pix_fmt)
@@ -205,7 +222,10 @@ class VideoWriter(CloseOrAbort):
         self._clock = streams_from.clock if streams_from is not None else None
         self._first_pts: int | None = None
         self._last_pts = -1
-        self._container = self._open_output(target, container_format)
+        # Phones' QuickTime keys (com.apple.quicktime.make, com.android.model, ...) are written by
+        # the MP4/MOV muxer only as mdta keys, with movflags=use_metadata_tags.
+        keys = any(str(k).lower().startswith("com.") for k in getattr(streams_from, "metadata", {}) or {})
+        self._container = self._open_output(target, container_format, metadata_keys=keys)
         try:
             self._video = self._add_video(encoder, codec, crf, preset, pix_fmt, threads)
             if streams_from is not None:
@@ -221,10 +241,13 @@ class VideoWriter(CloseOrAbort):
 
     # -- opening -------------------------------------------------------------------------
 
-    def _open_output(self, target: str | Path | BinaryIO, fmt: str | None) -> "av.container.OutputContainer":
+    def _open_output(
+        self, target: str | Path | BinaryIO, fmt: str | None, metadata_keys: bool = False
+    ) -> "av.container.OutputContainer":
         import av
 
         options: dict[str, str] = {}
+        flags: list[str] = []
         if isinstance(target, (str, Path)) and str(target) != STDIO:
             final = Path(target)
             if final.is_dir():
@@ -234,12 +257,16 @@ class VideoWriter(CloseOrAbort):
             temp = reserve_temp_path(final, suffix=f".tmp{final.suffix}", folder=False)
             self._final, self._temp = final, temp
             sink: str | BinaryIO = str(temp)
+            if metadata_keys and (fmt in QUICKTIME_FORMATS or final.suffix.lower() in QUICKTIME_SUFFIXES):
+                flags.append("use_metadata_tags")
         else:
             sink = sys.stdout.buffer if target == STDIO else target  # type: ignore[assignment]
             fmt = fmt or STREAM_FORMAT
-            if fmt in ("mp4", "mov", "ipod", "ismv"):
+            if fmt in QUICKTIME_FORMATS:
                 # MP4 normally seeks back to write its index; fragments need no seeking.
-                options["movflags"] = "frag_keyframe+empty_moov"
+                flags += ["frag_keyframe", "empty_moov"] + (["use_metadata_tags"] if metadata_keys else [])
+        if flags:
+            options["movflags"] = "+".join(flags)
         try:
             return av.open(sink, mode="w", format=fmt, options=options)
         except (av.FFmpegError, ValueError) as exc:
@@ -270,7 +297,15 @@ class VideoWriter(CloseOrAbort):
             options["threads"] = str(threads)
         if codec == "libx265":
             options["x265-params"] = "log-level=error"  # x265 prints its settings to stderr otherwise
+        if codec == "libsvtav1":
+            # SVT-AV1 prints its whole configuration to stderr unless its own log level says
+            # otherwise (an environment variable only; the user's own setting wins).
+            os.environ.setdefault("SVT_LOG", "1")
         stream = self._container.add_stream(codec, rate=self.info.fps, options=options)
+        if encoder.name in ("libx265", "hevc") and self._container.format.name.split(",")[0] in QUICKTIME_FORMATS:
+            # Apple's players (QuickTime, Photos, iOS) play HEVC in MP4/MOV only when tagged hvc1;
+            # the muxer's default hev1 is what ffmpeg writes without -tag:v hvc1.
+            stream.codec_context.codec_tag = "hvc1"
         stream.width, stream.height = self.size
         stream.pix_fmt = pix_fmt
         self._time_base = Fraction(self._clock.time_base) if self._clock is not None else 1 / Fraction(self.info.fps)
