@@ -1,17 +1,17 @@
 """rsfix: remove rolling-shutter distortion from videos.
 
-Python API (frames are HxWx3 uint8 RGB numpy arrays, top-to-bottom scan)::
+Python API (frames are HxWx3 uint8 RGB numpy arrays, top-to-bottom scan; the README's example
+runs as written)::
 
     import rsfix
-    rsfix.correct_video("in.mp4", "out.mp4")           # a whole file; readout="auto" resolves it as the CLI does
+    summary = rsfix.correct_video("in.mp4", "out.mp4")   # a whole file; readout="auto" as the CLI resolves it
 
-    corrector = rsfix.build_corrector("auto", readout=0.8)   # frames: a number (estimate_readout(frames) finds one)
-    fixed = list(rsfix.correct_frames(frames, corrector))
+    corrector = rsfix.build_corrector("auto", readout=0.8)  # frames: a readout number (estimate_readout finds one)
+    fixed = list(rsfix.correct_frames(frames, corrector, want_flow=True))
+    fixed[1].image, fixed[1].flow_cur        # HxWx3 uint8; HxWx2 float32 undistortion flow (x, y), pixels
 
-    model, info = rsfix.load_model("weights/rsfix-sunet-synth.safetensors")  # or an official pre_net_G.pth
-    predictor = rsfix.SUNetPredictor(model, device="auto")
-    out = predictor.correct(frame0, frame1)   # out.image: HxWx3 uint8, the GS frame at frame1's first scanline
-    out.flow_prev, out.flow_cur                # HxWx2 float32 undistortion flows (x, y) in pixels
+    model, info = rsfix.load_model("pre_net_G.pth")   # SUNet: official checkpoint or rsfix .safetensors
+    out = rsfix.SUNetPredictor(model, device="auto").correct(frame0, frame1)
 
 Heavy modules load on first use, so ``import rsfix`` stays cheap.
 """

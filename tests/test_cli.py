@@ -537,3 +537,30 @@ def test_readout_in_milliseconds_follows_the_frame_rate(clips: dict[str, Path], 
         invoke("correct", str(clips["silent"]), "-o", str(tmp_path / "x.mkv"), "-m", "sunet", "--readout", "20ms")
     )
     assert "readout 1.0" in line
+
+
+def test_frames_help_describes_frames_not_correct() -> None:
+    from typer.testing import CliRunner
+
+    from rsfix.cli.main import app
+
+    text = CliRunner().invoke(app, ["frames", "--help"], env={"COLUMNS": "200"}).stdout
+    assert "--skip-existing" in text and "--json" in text
+    assert "shard" not in text and "carries video" not in text
+
+
+def test_readme_python_example_runs_as_written(tmp_path, monkeypatch) -> None:
+    import re
+    import shutil
+
+    root = Path(__file__).resolve().parents[1]
+    code = re.search(r"```python\n(.*?)```", (root / "README.md").read_text(), re.S).group(1)
+    (tmp_path / "samples").mkdir()
+    shutil.copy(root / "samples" / "rs_sample.mp4", tmp_path / "samples")
+    monkeypatch.chdir(tmp_path)
+    scope: dict = {}
+    exec(compile(code, "README.md", "exec"), scope)
+    assert (tmp_path / "fixed.mp4").stat().st_size > 0
+    assert scope["summary"]["frames"] == len(scope["frames"]) == len(scope["fixed"])
+    assert scope["image"].shape == scope["frames"][1].shape and scope["image"].dtype == np.uint8
+    assert scope["flow"].shape == scope["frames"][1].shape[:2] + (2,)

@@ -226,5 +226,6 @@ def test_a_batch_keeps_going_past_bad_inputs_and_reports_every_one(clip: Path, t
     assert status == {"bad.mp4": "failed", "good.mp4": "ok", "missing.mp4": "failed"}
     assert visible(out) == ["good.mp4"]
     # --fail-fast stops at the first failure (bad.mp4 sorts first): good.mp4 is not done.
-    r = invoke("correct", str(bad), str(good), "-o", f"{tmp_path}/ff/", "--fail-fast", *FLOW)
+    r = invoke("correct", str(bad), str(good), "-o", f"{tmp_path}/ff/", "--fail-fast", "--method", "flow")
     assert r.exit_code == 1 and visible(tmp_path / "ff") == []
+    assert "1 of 2 inputs failed; --fail-fast left 1 untried" in r.stderr, r.stderr

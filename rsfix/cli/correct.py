@@ -24,6 +24,8 @@ from rsfix.cli.options import (
     FlowDirOpt,
     FocalOpt,
     ForceOpt,
+    FramesJsonOpt,
+    FramesSkipOpt,
     JsonOpt,
     KeepGoingOpt,
     Method,
@@ -294,7 +296,9 @@ def run_jobs(jobs: list["Job"], s: Settings, single: bool) -> None:
     failures = sum(m["status"] == "failed" for m in summaries)
     if failures:
         if not s.quiet:
-            typer.echo(f"rsfix: {failures} of {len(jobs)} inputs failed", err=True)
+            untried = len(jobs) - len(summaries)
+            left = f"; --fail-fast left {untried} untried" if untried else ""
+            typer.echo(f"rsfix: {failures} of {len(jobs)} inputs failed{left}", err=True)
         raise typer.Exit(EXIT_FAILURE)
 
 
@@ -463,8 +467,8 @@ def frames(
     save_flow: SaveFlowOpt = False,
     flow_dir: FlowDirOpt = None,
     raw_flow: RawFlowOpt = False,
-    skip_existing: SkipOpt = False,
-    as_json: JsonOpt = False,
+    skip_existing: FramesSkipOpt = False,
+    as_json: FramesJsonOpt = False,
     quiet: QuietOpt = False,
     progress: ProgressOpt = False,
     force: ForceOpt = False,

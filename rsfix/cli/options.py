@@ -151,6 +151,9 @@ JsonOpt = Annotated[
         "--json", help="Print a JSON summary (stdout, or stderr when stdout carries video).", rich_help_panel=P_OUTPUT
     ),
 ]
+FramesJsonOpt = Annotated[
+    bool, typer.Option("--json", help="Print a JSON summary on stdout.", rich_help_panel=P_OUTPUT)
+]
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar, no notes.", rich_help_panel=P_OUTPUT)]
 ProgressOpt = Annotated[
     bool,
@@ -180,6 +183,14 @@ SkipOpt = Annotated[
     typer.Option(
         "--skip-existing",
         help="Leave inputs whose output already exists (resume an interrupted batch or shard), like ffmpeg -n.",
+        rich_help_panel=P_OUTPUT,
+    ),
+]
+FramesSkipOpt = Annotated[
+    bool,
+    typer.Option(
+        "--skip-existing",
+        help="Do nothing if the output folder already exists, like ffmpeg -n.",
         rich_help_panel=P_OUTPUT,
     ),
 ]

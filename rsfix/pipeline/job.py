@@ -275,17 +275,27 @@ def correct_job(
         )
         if job.flow_dir is not None:
             flows = FlowExporter(job.flow_dir, raw=options.raw_flow, overwrite=options.overwrite)
-        bar = progress(reader.info.frames, Path(job.src).name if job.src != STDIO else "stdin") if progress else None
+        label = Path(job.src).name if job.src != STDIO else "stdin"
         stem = (lambda i: Path(names[i]).stem) if names else (lambda i: f"{i:06d}")
         guard = TruncationGuard(reader, options.allow_truncated)
         frames: Iterable[np.ndarray] = guard
         notes: list[str] = []
         details: dict[str, Any] = {}
         if not hasattr(corrector, "correct_batch"):
+            # A stage of its own (the readout pass over a file takes seconds), before the bar
+            # whose rate and ETA then count only the correction.
+            t0 = time.perf_counter()
+            stage = progress(None, f"{label}: estimating the readout") if progress else None
             # Bounded in memory too: at most LOOKAHEAD_BYTES of decoded frames wait.
             n = min(options.lookahead, max(2, LOOKAHEAD_BYTES // (3 * reader.info.width * reader.info.height)))
             head, frames = look_ahead(guard, n)
-            corrector, notes, details = corrector(head, reader.info, str(job.src))  # type: ignore[operator]
+            try:
+                corrector, notes, details = corrector(head, reader.info, str(job.src))  # type: ignore[operator]
+            finally:
+                if stage is not None:
+                    stage.close()
+            details = {**details, "readout_seconds": round(time.perf_counter() - t0, 3)}
+        bar = progress(reader.info.frames, label) if progress else None
         try:
             stats = run_job(
                 frames,
