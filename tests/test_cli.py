@@ -564,3 +564,70 @@ def test_readme_python_example_runs_as_written(tmp_path, monkeypatch) -> None:
     assert scope["summary"]["frames"] == len(scope["frames"]) == len(scope["fixed"])
     assert scope["image"].shape == scope["frames"][1].shape and scope["image"].dtype == np.uint8
     assert scope["flow"].shape == scope["frames"][1].shape[:2] + (2,)
+
+
+def test_every_option_is_documented_with_its_default() -> None:
+    from enum import Enum
+
+    import typer.main
+
+    from rsfix.cli.main import app
+
+    root = Path(__file__).resolve().parents[1]
+    cli_md = (root / "docs" / "cli.md").read_text()
+    all_docs = "".join(p.read_text() for p in (root / "docs").glob("*.md"))
+    commands = typer.main.get_command(app).commands
+    undocumented, wrong_default = [], []
+    for name, command in commands.items():
+        docs = cli_md if name in ("correct", "frames", "readout") else all_docs
+        for p in command.params:
+            longs = [o for o in p.opts + p.secondary_opts if o.startswith("--") and o != "--help"]
+            undocumented += [f"{name} {o}" for o in longs if o not in docs]
+            if name in ("correct", "frames", "readout") and longs and not p.is_flag and p.default not in (None, False):
+                default = str(p.default.value if isinstance(p.default, Enum) else p.default)
+                if not any(default in line for line in cli_md.splitlines() if longs[0] in line):
+                    wrong_default.append(f"{name} {longs[0]} (default {default})")
+    assert not undocumented and not wrong_default, (undocumented, wrong_default)
+
+
+def test_progress_bar_draws_on_a_terminal_of_unknown_size(tmp_path) -> None:
+    import pty
+
+    root = Path(__file__).resolve().parents[1]
+    master, slave = pty.openpty()  # a new pty reports 0x0, like `script`
+    try:
+        assert os.get_terminal_size(slave).columns == 0
+        p = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "rsfix",
+                "correct",
+                str(root / "samples" / "rs_sample.mp4"),
+                "-o",
+                str(tmp_path / "o.mp4"),
+                "-m",
+                "flow",
+                "--readout",
+                "1",
+                "--progress",
+            ],
+            stderr=slave,
+            stdout=subprocess.DEVNULL,
+            cwd=root,
+            timeout=300,
+        )
+    finally:
+        os.close(slave)
+    out = b""
+    while True:
+        try:
+            chunk = os.read(master, 65536)
+        except OSError:
+            break
+        if not chunk:
+            break
+        out += chunk
+    os.close(master)
+    assert p.returncode == 0
+    assert b"100%|" in out and b"24/24" in out, out[-400:]

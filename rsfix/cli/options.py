@@ -122,7 +122,7 @@ BatchOpt = Annotated[
     str,
     typer.Option(
         "--batch-size",
-        help="auto or N pairs per forward pass (auto: fills the GPU, halving on out-of-memory; 1 on CPU).",
+        help="auto or N pairs per forward pass (auto: 8 on a GPU, halved on out-of-memory; 1 on CPU).",
         rich_help_panel=P_COMPUTE,
     ),
 ]

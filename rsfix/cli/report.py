@@ -12,13 +12,26 @@ if TYPE_CHECKING:
     from rsfix.pipeline.job import Job, JobStats
 
 
+def _width() -> dict[str, Any]:
+    """tqdm's size: follow the terminal, or 80x24 on one that reports no size (``script`` and
+    some CI terminals say 0x0, where tqdm drew nothing but carriage returns)."""
+    import os
+
+    try:
+        size = os.get_terminal_size(sys.stderr.fileno())
+    except (OSError, ValueError, AttributeError):
+        return {"dynamic_ncols": True}  # not a terminal: tqdm's own defaults
+    # nrows too: tqdm hides a bar whose line lies below a terminal height of 0.
+    return {"dynamic_ncols": True} if size.columns > 0 and size.lines > 0 else {"ncols": 80, "nrows": 24}
+
+
 def progress_bar(enabled: bool) -> Any:
     """A factory ``(total_frames, label) -> tqdm`` on stderr, hidden unless ``enabled``."""
 
     def make(total: int | None, label: str) -> Any:
         from tqdm import tqdm
 
-        return tqdm(total=total, unit="frame", desc=label, disable=not enabled, file=sys.stderr, dynamic_ncols=True)
+        return tqdm(total=total, unit="frame", desc=label, disable=not enabled, file=sys.stderr, **_width())
 
     return make
 

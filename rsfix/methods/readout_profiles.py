@@ -51,7 +51,8 @@ def load_profiles(path: Path | None = None) -> list[dict[str, Any]]:
         if not isinstance(profiles, list):
             raise TypeError
         for p in profiles:
-            float(p["readout"])
+            if not 0.0 <= float(p["readout"]) <= 1.0:
+                raise ValueError(f"readout {p['readout']} is not a fraction of the frame period in [0, 1]")
         return profiles
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise ProfileError(f"cannot read the readout profiles in {path}: {e.__class__.__name__} {e}") from None

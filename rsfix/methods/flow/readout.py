@@ -69,7 +69,7 @@ simulator clips with realistic degradations (docs/flow-method.md), so smooth mot
 says "cannot tell".
 
 Cost: 32 frames of 640x480 take about 1 s for steps 1-2 on one core (AMD EPYC, 2 cores);
-step 3-4 0.5-3 s per window of shake.
+steps 3-4 about 1.2 s per window of shake (30 pairs).
 """
 
 from __future__ import annotations
