@@ -229,3 +229,14 @@ def test_a_batch_keeps_going_past_bad_inputs_and_reports_every_one(clip: Path, t
     r = invoke("correct", str(bad), str(good), "-o", f"{tmp_path}/ff/", "--fail-fast", "--method", "flow")
     assert r.exit_code == 1 and visible(tmp_path / "ff") == []
     assert "1 of 2 inputs failed; --fail-fast left 1 untried" in r.stderr, r.stderr
+
+
+def test_the_overwrite_hint_works_and_options_that_would_be_ignored_are_refused(videos: Path, tmp_path: Path) -> None:
+    clip = videos / "clip.mp4"
+    line = refused(invoke("correct", str(clip), "-o", str(clip), *FLOW))
+    assert "-o DIR/ --name" in line  # --name alone would not apply to a file output
+    line = refused(invoke("correct", str(clip), "-o", str(tmp_path / "o.mp4"), "--name", "{stem}_x{ext}", *FLOW))
+    assert "--name applies to -o DIR/" in line
+    line = refused(invoke("correct", str(clip), "-o", str(tmp_path / "o.mp4"), "--fps", "25", *FLOW))
+    assert "--fps" in line and "image-folder" in line
+    assert not (tmp_path / "o.mp4").exists()

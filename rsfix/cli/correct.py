@@ -429,6 +429,8 @@ def correct(
         allow_truncated=allow_truncated,
         encoding=Encoding(codec=codec, crf=crf, preset=preset, pix_fmt=pix_fmt),
     )
+    if fps is not None and inputs and not any(i != STDIO and Path(i).is_dir() for i in inputs):
+        raise UserError("--fps sets the frame rate of image-folder inputs; a video keeps its own (drop --fps)")
     jobs = plan(
         inputs,
         output,

@@ -148,6 +148,8 @@ def plan(
         raise UserError(
             f"{output}: {len(inputs)} inputs (or --shard) cannot go to {what}; give a folder, e.g. -o fixed/"
         )
+    if name != DEFAULT_NAME and kind != "folder":
+        raise UserError(f"--name applies to -o DIR/ (one output per input); -o {output} names the output itself")
     if kind == "folder" and STDIO in inputs and command == "correct":
         raise UserError("stdin has no name to put in an output folder; give an output file (-o out.mkv) or -o -")
     ordered = sorted(inputs)
@@ -228,7 +230,7 @@ def _check_safety(jobs: list[Job], inputs: list[str], batch_folder: bool) -> Non
             if t in ins and what == "file":
                 raise UserError(
                     f"{target}: the output would overwrite the input {target}; rsfix never writes over its "
-                    "input (choose another folder, or another name, e.g. --name '{stem}_rsfix{ext}')"
+                    "input (choose another output, e.g. -o fixed/, or -o DIR/ --name '{stem}_rsfix{ext}')"
                 )
             if what == "folder":
                 for d in in_dirs:
