@@ -631,3 +631,21 @@ def test_progress_bar_draws_on_a_terminal_of_unknown_size(tmp_path) -> None:
     os.close(master)
     assert p.returncode == 0
     assert b"100%|" in out and b"24/24" in out, out[-400:]
+
+
+@pytest.mark.parametrize(
+    "args, code, words",
+    [
+        (["correct", "in.mp4", "-o", "o.mp4", "--bogus"], 2, "No such option"),  # unknown option
+        (["correct", "in.mp4", "-o", "o.mp4", "--method", "nope"], 2, "nope"),  # bad choice
+        (["correct", "in.mp4", "-o", "o.mp4", "--readout", "1.5"], 2, "readout"),  # malformed value
+        (["correct", "in.mp4", "-o", "o.mp4", "--shard", "3/2"], 2, "--shard"),  # malformed value
+        (["correct", "in.mp4"], 2, "--output"),  # missing option
+        (["correct", "missing.mp4", "-o", "o.mp4"], 1, "no such file"),  # the run fails
+    ],
+)
+def test_one_error_style_exit_2_for_the_command_line_1_for_the_run(tmp_path, args, code, words) -> None:
+    p = subprocess.run([sys.executable, "-m", "rsfix", *args], capture_output=True, text=True, cwd=tmp_path)
+    lines = [x for x in p.stderr.splitlines() if x.strip()]
+    assert p.returncode == code and len(lines) == 1 and lines[0].startswith("rsfix: error:"), p.stderr
+    assert words in lines[0] and "Traceback" not in p.stderr

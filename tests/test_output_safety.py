@@ -235,8 +235,9 @@ def test_the_overwrite_hint_works_and_options_that_would_be_ignored_are_refused(
     clip = videos / "clip.mp4"
     line = refused(invoke("correct", str(clip), "-o", str(clip), *FLOW))
     assert "-o DIR/ --name" in line  # --name alone would not apply to a file output
-    line = refused(invoke("correct", str(clip), "-o", str(tmp_path / "o.mp4"), "--name", "{stem}_x{ext}", *FLOW))
-    assert "--name applies to -o DIR/" in line
-    line = refused(invoke("correct", str(clip), "-o", str(tmp_path / "o.mp4"), "--fps", "25", *FLOW))
-    assert "--fps" in line and "image-folder" in line
+    # A wrong command line: one line and exit 2 (docs/cli.md, "Errors").
+    r = invoke("correct", str(clip), "-o", str(tmp_path / "o.mp4"), "--name", "{stem}_x{ext}", *FLOW)
+    assert r.exit_code == 2 and "--name applies to -o DIR/" in r.stderr and r.stderr.count("\n") == 1
+    r = invoke("correct", str(clip), "-o", str(tmp_path / "o.mp4"), "--fps", "25", *FLOW)
+    assert r.exit_code == 2 and "image-folder" in r.stderr and r.stderr.count("\n") == 1
     assert not (tmp_path / "o.mp4").exists()

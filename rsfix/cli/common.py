@@ -113,5 +113,5 @@ def parse_fps(text: str | None) -> Fraction | None:
     except (ValueError, ZeroDivisionError):
         rate = Fraction(0)
     if rate <= 0:
-        raise UserError(f"--fps must be a number or a fraction like 30000/1001, got {text!r}")
+        raise UserError(f"--fps must be a number or a fraction like 30000/1001, got {text!r}", EXIT_USAGE)
     return rate

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Optional
 import typer
 
 from rsfix.cli import report
-from rsfix.cli.common import Precision, UserError, cli_errors, parse_fps
+from rsfix.cli.common import EXIT_USAGE, Precision, UserError, cli_errors, parse_fps
 from rsfix.cli.options import (
     P_ENCODE,
     P_OUTPUT,
@@ -104,7 +104,7 @@ def _settings(
     try:
         parsed = parse_readout(readout)
     except ValueError as e:
-        raise UserError(str(e)) from None
+        raise UserError(str(e), EXIT_USAGE) from None
     spec = parsed if isinstance(parsed, ReadoutSpec) else None
 
     rate = parse_fps(fps)
@@ -218,7 +218,7 @@ def _batch_size(text: str) -> int | None:
     except ValueError:
         n = 0
     if n < 1:
-        raise UserError(f"--batch-size must be 'auto' or a positive integer, got {text!r}")
+        raise UserError(f"--batch-size must be 'auto' or a positive integer, got {text!r}", EXIT_USAGE)
     return n
 
 
@@ -310,9 +310,9 @@ def parse_shard(text: str | None) -> tuple[int, int] | None:
         i_s, n_s = text.split("/")
         i, n = int(i_s), int(n_s)
     except ValueError:
-        raise UserError(f"--shard must look like i/n with 0 <= i < n (e.g. 0/4), got {text!r}") from None
+        raise UserError(f"--shard must look like i/n with 0 <= i < n (e.g. 0/4), got {text!r}", EXIT_USAGE) from None
     if n < 1 or not 0 <= i < n:
-        raise UserError(f"--shard must look like i/n with 0 <= i < n (e.g. 0/4), got {text!r}")
+        raise UserError(f"--shard must look like i/n with 0 <= i < n (e.g. 0/4), got {text!r}", EXIT_USAGE)
     return i, n
 
 
@@ -430,7 +430,9 @@ def correct(
         encoding=Encoding(codec=codec, crf=crf, preset=preset, pix_fmt=pix_fmt),
     )
     if fps is not None and inputs and not any(i != STDIO and Path(i).is_dir() for i in inputs):
-        raise UserError("--fps sets the frame rate of image-folder inputs; a video keeps its own (drop --fps)")
+        raise UserError(
+            "--fps sets the frame rate of image-folder inputs; a video keeps its own (drop --fps)", EXIT_USAGE
+        )
     jobs = plan(
         inputs,
         output,

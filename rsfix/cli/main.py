@@ -13,7 +13,7 @@ from typing import Annotated, Optional
 import typer
 
 from rsfix._version import __version__
-from rsfix.cli.common import EXIT_INTERRUPTED, EXIT_PIPE_CLOSED, UserError, quiet_closed_stdout
+from rsfix.cli.common import EXIT_INTERRUPTED, EXIT_PIPE_CLOSED, EXIT_USAGE, UserError, quiet_closed_stdout
 
 # Modules under rsfix.cli that define ``register(app: typer.Typer) -> None``.
 COMMAND_MODULES = ("weights", "correct", "readout", "train", "synth", "evaluate")
@@ -48,10 +48,24 @@ for _name in COMMAND_MODULES:
     importlib.import_module(f"rsfix.cli.{_name}").register(app)
 
 
+def _usage_error(e: BaseException) -> str | None:
+    """The one-line message of a command-line error raised by typer's parser (unknown option,
+    bad choice, malformed value, missing argument: exit code 2), else None. Recognised by its
+    interface, since typer vendors the parser and its classes are not ours to import."""
+    if getattr(e, "exit_code", None) == EXIT_USAGE and callable(getattr(e, "format_message", None)):
+        hint = ""
+        ctx = getattr(e, "ctx", None)
+        if ctx is not None:
+            hint = f" (see {ctx.command_path} --help)"
+        return f"{e.format_message()}{hint}"
+    return None
+
+
 def run() -> None:
-    """Console-script entry point: maps user errors, Ctrl-C and closed pipes to exit codes."""
+    """Console-script entry point: one line and exit 2 for a wrong command line, one line and
+    exit 1 for a failed run; Ctrl-C (130) and closed pipes (141) as :func:`cli_errors` says."""
     try:
-        app()
+        code = app(standalone_mode=False)
     except UserError as e:
         typer.echo(f"rsfix: error: {e}", err=True)
         sys.exit(e.code)
@@ -62,6 +76,19 @@ def run() -> None:
         # The reader went away (e.g. `| head`): end quietly, as the Python docs advise.
         quiet_closed_stdout()
         sys.exit(EXIT_PIPE_CLOSED)
+    except Exception as e:  # typer's own parser errors; anything else is a bug and keeps its traceback
+        if type(e).__name__ == "NoArgsIsHelpError":
+            e.show()  # type: ignore[attr-defined]  # `rsfix` or `rsfix correct` alone: the help
+            sys.exit(EXIT_USAGE)
+        if type(e).__name__ == "Abort":  # Ctrl-C while the command line is parsed
+            typer.echo("rsfix: interrupted", err=True)
+            sys.exit(EXIT_INTERRUPTED)
+        message = _usage_error(e)
+        if message is None:
+            raise
+        typer.echo(f"rsfix: error: {message}", err=True)
+        sys.exit(EXIT_USAGE)
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 if __name__ == "__main__":

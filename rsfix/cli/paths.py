@@ -25,7 +25,7 @@ import string
 from dataclasses import replace
 from pathlib import Path
 
-from rsfix.cli.common import UserError
+from rsfix.cli.common import EXIT_USAGE, UserError
 from rsfix.pipeline.job import Job
 from rsfix.pipeline.sinks import frame_name, has_frame_pattern, pattern_regex
 from rsfix.video.images import IMAGE_EXTENSIONS as IMAGE_SUFFIXES
@@ -136,7 +136,7 @@ def plan(
     if not inputs:
         raise UserError("no INPUT given")
     if force and skip_existing:
-        raise UserError("--force and --skip-existing contradict each other; choose one")
+        raise UserError("--force and --skip-existing contradict each other; choose one", EXIT_USAGE)
     if STDIO in inputs and len(inputs) > 1:
         raise UserError("'-' (stdin) can only be the single INPUT")
     if len(set(inputs)) != len(inputs):
@@ -149,7 +149,9 @@ def plan(
             f"{output}: {len(inputs)} inputs (or --shard) cannot go to {what}; give a folder, e.g. -o fixed/"
         )
     if name != DEFAULT_NAME and kind != "folder":
-        raise UserError(f"--name applies to -o DIR/ (one output per input); -o {output} names the output itself")
+        raise UserError(
+            f"--name applies to -o DIR/ (one output per input); -o {output} names the output itself", EXIT_USAGE
+        )
     if kind == "folder" and STDIO in inputs and command == "correct":
         raise UserError("stdin has no name to put in an output folder; give an output file (-o out.mkv) or -o -")
     ordered = sorted(inputs)
