@@ -127,6 +127,8 @@ def tracks(tmp_path_factory: pytest.TempPathFactory) -> Path:
             "3:s",
             "-c:v",
             "libx264",
+            "-pix_fmt",
+            "yuv420p",  # as phones write it (testsrc alone gives 4:4:4, which the output would note)
             "-vf",
             "setsar=4/3",
             "-c:a",
@@ -319,3 +321,31 @@ def test_webm_output_takes_a_codec_webm_can_hold(tmp_path: Path) -> None:
     with av.open(str(tmp_path / "deep.webm")) as c:
         cc = c.streams.video[0].codec_context
         assert cc.codec.id == av.Codec("libsvtav1", "w").id and cc.pix_fmt == "yuv420p10le"  # AV1, whatever decodes it
+
+
+def test_422_stays_422_where_the_encoder_can_and_a_note_says_when_not(tmp_path: Path) -> None:
+    prores = make_clip(tmp_path / "hq.mov", codec="prores_ks", pix_fmt="yuv422p10le", extra=["-profile:v", "3"])
+    summary = correct(prores, tmp_path / "o.mp4")
+    with av.open(str(tmp_path / "o.mp4")) as c:
+        cc = c.streams.video[0].codec_context
+        assert cc.name == "hevc" and cc.pix_fmt == "yuv422p10le"
+    assert not any("4:2:0" in n for n in summary["notes"])
+    h264_422 = make_clip(tmp_path / "422.mkv", pix_fmt="yuv422p")
+    summary = correct(h264_422, tmp_path / "o8.mp4")
+    with av.open(str(tmp_path / "o8.mp4")) as c:
+        assert c.streams.video[0].codec_context.pix_fmt == "yuv420p"
+    assert any("4:2:2 input written as 4:2:0" in n for n in summary["notes"]), summary["notes"]
+
+
+def test_progress_on_vfr_matroska_ends_at_the_frames_done(vfr: dict[str, Path], tmp_path: Path) -> None:
+    import re
+
+    r = runner.invoke(
+        app, ["correct", str(vfr["mkv"]), "-o", str(tmp_path / "o.mkv"), "-m", "flow", "--readout", "1", "--progress"]
+    )
+    assert r.exit_code == 0, r.output
+    counts = re.findall(r"(\d+)/(\d+) \[", r.stderr)
+    assert counts, r.stderr
+    done, total = counts[-1]
+    assert done == total  # an estimated count neither ends short of 100 % nor runs past it
+    assert all(int(n) <= int(t) for n, t in counts)

@@ -25,13 +25,33 @@ def _width() -> dict[str, Any]:
     return {"dynamic_ncols": True} if size.columns > 0 and size.lines > 0 else {"ncols": 80, "nrows": 24}
 
 
+class _Exact:
+    """A tqdm bar whose total never lies: a frame count that was only an estimate (a VFR
+    Matroska file declares its duration, not its frames) grows with the frames seen, and the
+    bar ends at the count actually done, never short of 100 % or past it."""
+
+    def __init__(self, bar: Any) -> None:
+        self.bar = bar
+
+    def update(self, n: int = 1) -> None:
+        if self.bar.total is not None and self.bar.n + n > self.bar.total:
+            self.bar.total = self.bar.n + n
+        self.bar.update(n)
+
+    def close(self) -> None:
+        if self.bar.total is not None and self.bar.n != self.bar.total:
+            self.bar.total = self.bar.n
+            self.bar.refresh()
+        self.bar.close()
+
+
 def progress_bar(enabled: bool) -> Any:
     """A factory ``(total_frames, label) -> tqdm`` on stderr, hidden unless ``enabled``."""
 
     def make(total: int | None, label: str) -> Any:
         from tqdm import tqdm
 
-        return tqdm(total=total, unit="frame", desc=label, disable=not enabled, file=sys.stderr, **_width())
+        return _Exact(tqdm(total=total, unit="frame", desc=label, disable=not enabled, file=sys.stderr, **_width()))
 
     return make
 

@@ -109,9 +109,35 @@ def resolve_encoding(
                     f"{info.bit_depth}-bit input written as 8-bit ({codec} has no 10-bit 4:2:0 format; "
                     f"try --codec {better})"
                 )
+        pix_fmt, chroma_note = _keep_chroma(info, codec, pix_fmt)
+        note = "; ".join(n for n in (note, chroma_note) if n) or None
     elif deep and _bit_depth_of(pix_fmt) <= 8:
         note = f"{info.bit_depth}-bit input written as 8-bit (--pix-fmt {pix_fmt})"
     return codec, pix_fmt, note
+
+
+def _keep_chroma(info: VideoInfo, codec: str, pix_fmt: str) -> tuple[str, str | None]:
+    """A 4:2:2 or 4:4:4 input keeps its chroma where the encoder has that format at the chosen
+    depth (HEVC, ProRes; not H.264, whose 4:2:2 few players decode); else 4:2:0 with a note."""
+    import av
+
+    src = info.pix_fmt or ""
+    chroma = next((c for c in ("422", "444") if c in src), None)
+    if chroma is None or "420" not in pix_fmt:
+        return pix_fmt, None
+    wanted = pix_fmt.replace("420", chroma)
+    try:
+        formats = {f.name for f in av.codec.Codec(codec, "w").video_formats or ()}
+    except (av.codec.codec.UnknownCodecError, ValueError):
+        formats = set()
+    if wanted in formats and codec not in ("libx264", "h264"):
+        return wanted, None
+    return pix_fmt, (
+        f"4:{chroma[1]}:{chroma[2]} input written as 4:2:0 ({pix_fmt}; {codec} keeps it only with --pix-fmt "
+        f"{wanted}, which few players decode)"
+        if codec in ("libx264", "h264") and wanted in formats
+        else f"4:{chroma[1]}:{chroma[2]} input written as 4:2:0 ({codec} has no {wanted})"
+    )
 
 
 def _bit_depth_of(pix_fmt: str) -> int:
