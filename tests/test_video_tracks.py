@@ -349,3 +349,9 @@ def test_progress_on_vfr_matroska_ends_at_the_frames_done(vfr: dict[str, Path], 
     done, total = counts[-1]
     assert done == total  # an estimated count neither ends short of 100 % nor runs past it
     assert all(int(n) <= int(t) for n, t in counts)
+
+
+def test_readout_in_ms_converts_with_the_typical_frame_of_a_vfr_clip(vfr: dict[str, Path], tmp_path: Path) -> None:
+    # The same VFR content averages 25 fps in Matroska and 18.4 in MP4; its typical frame is 40 ms in both.
+    got = {ext: correct(vfr[ext], tmp_path / f"o.{ext}", "--readout", "20ms")["readout"] for ext in ("mkv", "mp4")}
+    assert got["mkv"] == pytest.approx(0.5) and got["mp4"] == pytest.approx(0.5), got

@@ -48,13 +48,12 @@ def _one(src: str, scan: Scan, focal_px: float | None, fps: Fraction | None, sav
     from rsfix.pipeline.readout_pass import estimate_file_readout
     from rsfix.video import VideoError
     from rsfix.video.camera import read_camera_mode
-    from rsfix.video.reader import av_errors, probe
+    from rsfix.video.reader import av_errors, median_frame_rate, probe
 
     camera = None
     try:
         if src != STDIO and Path(src).is_file():
-            info = probe(src)
-            rate = Fraction(info.fps)
+            rate = median_frame_rate(src) or Fraction(probe(src).fps)
             camera = read_camera_mode(src)
             res = estimate_file_readout(src, scan=scan, focal_px=focal_px)
             est, used, segments = res.estimate, res.frames, [list(s) for s in res.segments]

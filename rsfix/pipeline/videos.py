@@ -18,7 +18,7 @@ from rsfix.pipeline.job import CorrectorFor, Job, JobOptions, correct_job
 from rsfix.pipeline.readout_pass import WINDOW, estimate_file_readout
 from rsfix.pipeline.scan import Scan, to_top_to_bottom
 from rsfix.video.camera import read_camera_mode
-from rsfix.video.reader import STDIO, av_errors
+from rsfix.video.reader import STDIO, av_errors, median_frame_rate
 
 
 def file_estimate(src: str, scan: Scan, focal_px: float | None) -> tuple[ReadoutEstimate, str]:
@@ -46,10 +46,12 @@ def readout_corrector_for(
     def make(head: Any, info: Any, src: str) -> tuple[Corrector, list[str], dict[str, Any]]:
         frames = [to_top_to_bottom(f, scan) for f in head]
         estimate = camera = None
+        fps = info.fps
         if src != STDIO and Path(src).is_file():
             camera = read_camera_mode(src)
             estimate = lambda: file_estimate(src, scan, focal_px)  # noqa: E731
-        r = resolve_readout(spec, frames, info.fps, estimate=estimate, camera=camera)
+            fps = median_frame_rate(src) or info.fps  # VFR: the typical frame, not the container's average
+        r = resolve_readout(spec, frames, fps, estimate=estimate, camera=camera)
         return build(r.value), list(r.notes), r.details()
 
     return make

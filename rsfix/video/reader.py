@@ -196,6 +196,29 @@ def _stream_fps(stream: "av.video.stream.VideoStream") -> Fraction:
     return DEFAULT_FPS
 
 
+def median_frame_rate(path: str | Path) -> Fraction | None:
+    """The frame rate of a file's typical frame: 1 / the median gap between its video frames'
+    timestamps (demuxed only, no decoding), or None if it has fewer than 2 frames or cannot be read.
+
+    For constant-rate video it equals the declared rate. A variable-rate clip's *average* rate
+    depends on the container (the same clip reads 25 fps in Matroska and 18.4 in MP4): the
+    median does not, and it is the frame period the per-row timing assumes between neighbours.
+    """
+    import av
+
+    try:
+        with av.open(str(path)) as c:
+            stream = c.streams.video[0]
+            pts = sorted(float(p.pts * p.time_base) for p in c.demux(stream) if p.pts is not None and p.size)
+    except (OSError, IndexError, av.FFmpegError):
+        return None
+    gaps = np.diff(np.asarray(pts))
+    gaps = gaps[gaps > 0]
+    if len(gaps) == 0:
+        return None
+    return Fraction(1.0 / float(np.median(gaps))).limit_denominator(1001)
+
+
 def _normalise_rotation(degrees: float) -> int:
     """Counter-clockwise degrees in [-180, 180] (PyAV) -> nearest of 0, 90, 180, 270."""
     return int(round(degrees / 90.0)) % 4 * 90
