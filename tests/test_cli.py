@@ -126,6 +126,13 @@ def test_closed_stdout_ends_quietly(tmp_path: Path) -> None:
     p.stdout.close()
     _, err = p.communicate(timeout=120)
     assert err.strip() == b"" and p.returncode == 141  # 128 + SIGPIPE, like other Unix filters
+    # With --json the summary still reaches stderr, saying where it stopped.
+    p = subprocess.Popen([*cmd, "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV)
+    assert p.stdout is not None
+    p.stdout.read(100)
+    p.stdout.close()
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 141 and json.loads(err)["status"] == "stopped", err
 
 
 def test_terminals_are_refused_for_video(clips: dict[str, Path], tmp_path: Path) -> None:
@@ -649,3 +656,14 @@ def test_one_error_style_exit_2_for_the_command_line_1_for_the_run(tmp_path, arg
     lines = [x for x in p.stderr.splitlines() if x.strip()]
     assert p.returncode == code and len(lines) == 1 and lines[0].startswith("rsfix: error:"), p.stderr
     assert words in lines[0] and "Traceback" not in p.stderr
+
+
+def test_the_summary_reports_the_wait_from_launch_beside_the_correction_rate(tmp_path) -> None:
+    root = Path(__file__).resolve().parents[1]
+    args = [sys.executable, "-m", "rsfix", "correct", str(root / "samples" / "rs_sample.mp4"), "-o"]
+    p = subprocess.run([*args, str(tmp_path / "a.mp4"), "-m", "flow"], capture_output=True, text=True, cwd=root)
+    assert p.returncode == 0, p.stderr
+    assert "s from launch; correction" in p.stderr and "frames/s" in p.stderr and "readout estimate" in p.stderr
+    p = subprocess.run([*args, str(tmp_path / "b.mp4"), "-m", "flow", "--json"], capture_output=True, text=True)
+    out = json.loads(p.stdout)
+    assert out["seconds_since_launch"] >= out["seconds"] + out["readout_seconds"] > 0

@@ -355,3 +355,17 @@ def test_readout_in_ms_converts_with_the_typical_frame_of_a_vfr_clip(vfr: dict[s
     # The same VFR content averages 25 fps in Matroska and 18.4 in MP4; its typical frame is 40 ms in both.
     got = {ext: correct(vfr[ext], tmp_path / f"o.{ext}", "--readout", "20ms")["readout"] for ext in ("mkv", "mp4")}
     assert got["mkv"] == pytest.approx(0.5) and got["mp4"] == pytest.approx(0.5), got
+
+
+def _pcm(path: Path) -> np.ndarray:
+    with av.open(str(path)) as c:
+        return np.concatenate([f.to_ndarray().reshape(-1) for f in c.decode(c.streams.audio[0])])
+
+
+def test_copied_aac_decodes_as_the_input_from_its_first_sample_in_mp4(tmp_path: Path) -> None:
+    src = make_clip(tmp_path / "a.mp4", audio=True, frames=30)
+    correct(src, tmp_path / "o.mp4")
+    a, b = _pcm(src), _pcm(tmp_path / "o.mp4")
+    # The priming packet (pts -1024, the encoder delay) is kept: without it the first ~13 ms
+    # decoded up to 0.13 off against a peak of 0.13.
+    assert len(a) == len(b) and np.abs(a - b).max() < 1e-6

@@ -284,6 +284,13 @@ def run_jobs(jobs: list["Job"], s: Settings, single: bool) -> None:
             summaries.append(report.failed(job, str(e)))
             if not s.keep_going:
                 break
+        except BrokenPipeError:
+            # The reader of stdout went away (`-o - | head`): end quietly with 141 as filters
+            # do, but a --json summary still goes to stderr, saying where it stopped.
+            if s.as_json:
+                stop = {"input": job.src, "output": job.dst, "status": "stopped", "reason": "stdout was closed"}
+                report.report([*summaries, stop], as_json=True, quiet=s.quiet, stdout_has_video=True, single=single)
+            raise
     if not jobs and not s.quiet:
         typer.echo("no inputs to process in this shard", err=True)
     report.report(

@@ -56,6 +56,21 @@ def progress_bar(enabled: bool) -> Any:
     return make
 
 
+def seconds_since_launch() -> float | None:
+    """Seconds since this process started, imports included (Linux: /proc; None elsewhere)."""
+    import os
+    from pathlib import Path
+
+    try:
+        # Field 22 of /proc/self/stat (the 20th after the parenthesised command name): start
+        # time in clock ticks after boot.
+        start = int(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[19])
+        uptime = float(Path("/proc/uptime").read_text().split()[0])
+        return round(max(0.0, uptime - start / os.sysconf("SC_CLK_TCK")), 3)
+    except (OSError, ValueError, IndexError, AttributeError):
+        return None
+
+
 def job_summary(job: "Job", stats: "JobStats", desc: dict[str, Any], batch_size: int) -> dict[str, Any]:
     """The summary of one corrected input (its ``--json`` object)."""
     t = stats.times
@@ -67,6 +82,7 @@ def job_summary(job: "Job", stats: "JobStats", desc: dict[str, Any], batch_size:
         "frames": stats.frames,
         "seconds": round(t.wall, 3),
         "fps": round(stats.fps, 3),
+        "seconds_since_launch": seconds_since_launch(),
         "batch_size": batch_size,
         **{k: v for k, v in desc.items() if k != "notes"},
         **stats.details,
@@ -104,9 +120,13 @@ def report(
             typer.echo(f"{m['input']}: skipped ({m['reason']})", err=True)
         if m["status"] != "ok":
             continue
+        # What the user waited (from launch: start-up and the readout estimate included), with
+        # the correction's own rate beside it, labelled as such.
+        waited = f"{m['seconds_since_launch']:.1f} s from launch; " if m.get("seconds_since_launch") else ""
+        readout = f"; readout estimate {m['readout_seconds']:.1f} s" if m.get("readout_seconds") else ""
         typer.echo(
-            f"{m['input']} -> {m['output']}: {m['frames']} frames in {m['seconds']:.1f} s "
-            f"({m['fps']:.2f} frames/s, {m['method']})",
+            f"{m['input']} -> {m['output']}: {m['frames']} frames, {waited}correction {m['seconds']:.1f} s "
+            f"({m['fps']:.2f} frames/s, {m['method']}){readout}",
             err=True,
         )
         for note in m["notes"]:

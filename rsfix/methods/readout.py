@@ -144,13 +144,13 @@ def resolve_readout(
         # number and takes the slowest shake's (the largest readout), saying so.
         value = max(est.alternatives)
         notes.append(
-            f"readout: {est.reason} (from {basis}); correcting with {value:.2f} ({value * period_ms:.1f} ms), "
+            f"readout: {est.reason}; from {basis}; correcting with {value:.2f} ({value * period_ms:.1f} ms), "
             "the slowest shake that explains it; set --readout R or NNms if you know it"
         )
         return Resolution(value, "estimate", est.interval, camera, tuple(notes))
     if est.value is None:
         notes.append(
-            f"readout: {est.reason} (from {basis}); using {FALLBACK:g} of the frame period "
+            f"readout: {est.reason}; from {basis}; using {FALLBACK:g} of the frame period "
             "(set --readout R or NNms, or measure it once with rsfix readout --save)"
         )
         return Resolution(FALLBACK, "fallback", est.interval, camera, tuple(notes))

@@ -197,8 +197,9 @@ def _stream_fps(stream: "av.video.stream.VideoStream") -> Fraction:
 
 
 def median_frame_rate(path: str | Path) -> Fraction | None:
-    """The frame rate of a file's typical frame: 1 / the median gap between its video frames'
-    timestamps (demuxed only, no decoding), or None if it has fewer than 2 frames or cannot be read.
+    """The frame rate of a file's typical frame: 1 / the typical gap between its video frames'
+    timestamps (the mean of those within 10 % of the median; demuxed only, no decoding), or
+    None if it has fewer than 2 frames or cannot be read.
 
     For constant-rate video it equals the declared rate. A variable-rate clip's *average* rate
     depends on the container (the same clip reads 25 fps in Matroska and 18.4 in MP4): the
@@ -216,7 +217,10 @@ def median_frame_rate(path: str | Path) -> Fraction | None:
     gaps = gaps[gaps > 0]
     if len(gaps) == 0:
         return None
-    return Fraction(1.0 / float(np.median(gaps))).limit_denominator(1001)
+    # The mean of the gaps near the median: Matroska stores milliseconds, so a 30 fps clip's
+    # gaps read 33, 33, 34 ms, whose median alone would say 30.3 fps.
+    typical = gaps[np.abs(gaps - np.median(gaps)) <= 0.1 * np.median(gaps)].mean()
+    return Fraction(1.0 / float(typical)).limit_denominator(1001)
 
 
 def _normalise_rotation(degrees: float) -> int:

@@ -109,6 +109,7 @@ class TrackCopier:
 
     def __init__(self, container: "av.container.OutputContainer", feed: "PacketFeed", notes: list[str]) -> None:
         self.container, self.feed, self.notes = container, feed, notes
+        self._edit_lists = _format(container) in ("mp4", "mov", "ipod", "ismv")
         self.tracks: dict[int, _Track] = {}
         for stream in feed.streams:
             track = self._plan(stream)
@@ -180,9 +181,11 @@ class TrackCopier:
                 continue
             start = packet.pts * packet.time_base - self.feed.video_start
             end = start + (packet.duration or 0) * packet.time_base
-            if end <= 0:
-                # Wholly before the first video frame (e.g. AAC's priming packet at -23 ms): it has
-                # nothing to go with, and Matroska would shift every track to fit it at 0.
+            if end <= 0 and not (self._edit_lists and not track.encoder and track.convert is None):
+                # Wholly before the first video frame (e.g. AAC's priming packet at -23 ms):
+                # Matroska would shift every track to fit it at 0, so it is left out there. MP4
+                # and MOV keep a copied one with its negative time (an edit list, as ffmpeg -c
+                # copy writes): the decoder needs it to decode the first samples right.
                 continue
             mux(track.packets(packet))
 
