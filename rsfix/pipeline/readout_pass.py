@@ -79,11 +79,13 @@ def estimate_file_readout(
         s = min(1.0, WORK_WIDTH / ow)
         size = (max(32, round(cw * s)), max(32, round(ch * s)))
         # Matroska and pipes-turned-files declare no count: the duration x rate estimate will do.
-        plan = _plan(stream.frames or probe(path).frames, max_frames, window)
+        declared = stream.frames or probe(path).frames
+        plan = _plan(declared, max_frames, window)
         segments: list[list[np.ndarray]] = [[] for _ in plan]
         k = -1
         for k, frame in enumerate(container.decode(stream)):
             if k >= plan[-1][1]:
+                k = max(k, (declared or 0) - 1)  # stopped early: the clip is longer than what was read
                 break
             for i, (a, b) in enumerate(plan):
                 if a <= k < b:
