@@ -369,3 +369,29 @@ def test_copied_aac_decodes_as_the_input_from_its_first_sample_in_mp4(tmp_path: 
     # The priming packet (pts -1024, the encoder delay) is kept: without it the first ~13 ms
     # decoded up to 0.13 off against a peak of 0.13.
     assert len(a) == len(b) and np.abs(a - b).max() < 1e-6
+
+
+def test_hdr10_mastering_display_and_light_level_survive(tmp_path: Path) -> None:
+    from rsfix.video.reader import hdr10_of
+
+    master = "G(13250,34500)B(7500,3000)R(34000,16000)WP(15635,16450)L(10000000,1)"
+    src = make_clip(
+        tmp_path / "hdr10.mkv",
+        codec="libx265",
+        pix_fmt="yuv420p10le",
+        extra=[
+            "-x265-params",
+            f"log-level=error:colorprim=bt2020:transfer=smpte2084:colormatrix=bt2020nc:master-display={master}"
+            ":max-cll=1000,400",
+        ],
+    )
+
+    def first_frame_hdr(path: Path):
+        with av.open(str(path)) as c:
+            return hdr10_of(next(c.decode(video=0)))
+
+    assert first_frame_hdr(src) is not None and first_frame_hdr(src).master_display == master
+    summary = correct(src, tmp_path / "o.mp4", "--readout", "0")
+    assert summary["notes"] == []
+    out = first_frame_hdr(tmp_path / "o.mp4")
+    assert out is not None and (out.master_display, out.max_cll) == (master, "1000,400")

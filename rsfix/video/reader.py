@@ -223,6 +223,46 @@ def median_frame_rate(path: str | Path) -> Fraction | None:
     return Fraction(1.0 / float(typical)).limit_denominator(1001)
 
 
+@dataclass(frozen=True)
+class HDR10:
+    """HDR10 static metadata of a stream, in the SMPTE ST 2086 / x265 notation.
+
+    ``master_display``: ``G(x,y)B(x,y)R(x,y)WP(x,y)L(max,min)``, chromaticities in units of
+    1/50000, luminance in 1/10000 cd/m^2 (None if absent); ``max_cll``: ``MaxCLL,MaxFALL`` in
+    cd/m^2 (None if absent).
+    """
+
+    master_display: str | None
+    max_cll: str | None
+
+
+def hdr10_of(frame: "av.VideoFrame") -> HDR10 | None:
+    """The mastering-display and content-light-level side data of a decoded frame, or None."""
+    import struct
+
+    try:
+        data = {str(k).rsplit(".", 1)[-1]: bytes(frame.side_data[k]) for k in frame.side_data.keys()}
+    except (AttributeError, TypeError, ValueError):
+        return None
+    master = cll = None
+    raw = data.get("MASTERING_DISPLAY_METADATA")
+    if raw is not None and len(raw) >= 88:
+        # AVMasteringDisplayMetadata: display_primaries[3][2] (r, g, b), white_point[2],
+        # min_luminance, max_luminance as AVRationals (num, den int32), has_primaries, has_luminance.
+        v = struct.unpack("<22i", raw[:88])
+        q = [v[i] / v[i + 1] if v[i + 1] else 0.0 for i in range(0, 20, 2)]
+        if v[20] and v[21]:
+            c = [round(x * 50000) for x in q[:8]]
+            master = (
+                f"G({c[2]},{c[3]})B({c[4]},{c[5]})R({c[0]},{c[1]})WP({c[6]},{c[7]})"
+                f"L({round(q[9] * 10000)},{round(q[8] * 10000)})"
+            )
+    raw = data.get("CONTENT_LIGHT_LEVEL")
+    if raw is not None and len(raw) >= 8:
+        cll = "{},{}".format(*struct.unpack("<2I", raw[:8]))
+    return HDR10(master, cll) if master or cll else None
+
+
 def _normalise_rotation(degrees: float) -> int:
     """Counter-clockwise degrees in [-180, 180] (PyAV) -> nearest of 0, 90, 180, 270."""
     return int(round(degrees / 90.0)) % 4 * 90
@@ -461,6 +501,7 @@ class VideoReader:
         self._source: Generator[np.ndarray, None, None] | None = None
         self._first: np.ndarray | None = None
         self._first_rotation = 0  # set by _decode from the first frame's display matrix
+        self.hdr10: HDR10 | None = None  # set by _decode from the first frame's side data
         others = [s for s in self._container.streams if s.type in ("audio", "subtitle", "data")]
         self.packets: PacketFeed | None = None
         start = self._stream.start_time
@@ -527,6 +568,7 @@ class VideoReader:
                 for frame in frames:
                     if decoded == 0:
                         self._first_rotation = frame.rotation
+                        self.hdr10 = hdr10_of(frame)
                     decoded += 1
                     pts = frame.pts if frame.pts is not None else frame.dts
                     if pts is not None:

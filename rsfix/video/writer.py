@@ -39,6 +39,7 @@ from typing import TYPE_CHECKING, BinaryIO
 import numpy as np
 
 from rsfix.video.reader import (
+    HDR10,
     STDIO,
     ColorTags,
     VideoError,
@@ -253,7 +254,12 @@ class VideoWriter(CloseOrAbort):
         keys = any(str(k).lower().startswith("com.") for k in getattr(streams_from, "metadata", {}) or {})
         self._container = self._open_output(target, container_format, metadata_keys=keys)
         try:
-            self._video = self._add_video(encoder, codec, crf, preset, pix_fmt, threads)
+            hdr = getattr(streams_from, "hdr10", None)
+            if hdr is not None and codec != "libx265":
+                self.notes.append(
+                    f"HDR10 metadata (mastering display, light level) not written: {codec} does not take it"
+                )
+            self._video = self._add_video(encoder, codec, crf, preset, pix_fmt, threads, hdr)
             if streams_from is not None:
                 copy_tags(getattr(streams_from, "metadata", {}), self._container)
                 for key in VIDEO_TAGS:
@@ -306,7 +312,14 @@ class VideoWriter(CloseOrAbort):
             raise
 
     def _add_video(
-        self, encoder: "av.codec.Codec", codec: str, crf: int, preset: str, pix_fmt: str, threads: int
+        self,
+        encoder: "av.codec.Codec",
+        codec: str,
+        crf: int,
+        preset: str,
+        pix_fmt: str,
+        threads: int,
+        hdr: "HDR10 | None" = None,
     ) -> "av.video.stream.VideoStream":
         import av
 
@@ -322,7 +335,12 @@ class VideoWriter(CloseOrAbort):
         if threads:
             options["threads"] = str(threads)
         if codec == "libx265":
-            options["x265-params"] = "log-level=error"  # x265 prints its settings to stderr otherwise
+            params = ["log-level=error"]  # x265 prints its settings to stderr otherwise
+            if hdr is not None:
+                # HDR10 static metadata, as x265 writes it into the stream (SEI), so HDR stays HDR.
+                params += [f"master-display={hdr.master_display}"] if hdr.master_display else []
+                params += [f"max-cll={hdr.max_cll}"] if hdr.max_cll else []
+            options["x265-params"] = ":".join(params)
         if codec == "libsvtav1":
             # SVT-AV1 prints its whole configuration to stderr unless its own log level says
             # otherwise (an environment variable only; the user's own setting wins).
