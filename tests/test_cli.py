@@ -667,3 +667,43 @@ def test_the_summary_reports_the_wait_from_launch_beside_the_correction_rate(tmp
     p = subprocess.run([*args, str(tmp_path / "b.mp4"), "-m", "flow", "--json"], capture_output=True, text=True)
     out = json.loads(p.stdout)
     assert out["seconds_since_launch"] >= out["seconds"] + out["readout_seconds"] > 0
+
+
+def test_the_eta_starts_after_the_first_frame(tmp_path) -> None:
+    import fcntl
+    import pty
+    import re
+    import struct
+    import termios
+
+    root = Path(__file__).resolve().parents[1]
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 120, 0, 0))
+    try:
+        cmd = [sys.executable, "-m", "rsfix", "correct", str(root / "samples" / "rs_sample.mp4")]
+        p = subprocess.run(
+            [*cmd, "-o", str(tmp_path / "o.mp4"), "-m", "wobble", "--progress"],
+            stderr=slave,
+            stdout=subprocess.DEVNULL,
+            cwd=root,
+            timeout=300,
+        )
+    finally:
+        os.close(slave)
+    out = b""
+    while True:
+        try:
+            chunk = os.read(master, 65536)
+        except OSError:
+            break
+        if not chunk:
+            break
+        out += chunk
+    os.close(master)
+    assert p.returncode == 0
+    bars = [
+        (int(m.group(1)), seg) for seg in out.decode(errors="replace").split("\r") if (m := re.search(r"(\d+)/24", seg))
+    ]
+    # The first frame carries the warm-up: no rate or ETA is shown from it, one is after it.
+    assert all(not re.search(r"<\d", seg) for n, seg in bars if n <= 1), bars[:4]
+    assert any(re.search(r"<\d", seg) for n, seg in bars if n >= 2)

@@ -25,18 +25,31 @@ def _width() -> dict[str, Any]:
     return {"dynamic_ncols": True} if size.columns > 0 and size.lines > 0 else {"ncols": 80, "nrows": 24}
 
 
+FIRST_FRAME_FORMAT = "{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}]"
+
+
 class _Exact:
     """A tqdm bar whose total never lies: a frame count that was only an estimate (a VFR
     Matroska file declares its duration, not its frames) grows with the frames seen, and the
-    bar ends at the count actually done, never short of 100 % or past it."""
+    bar ends at the count actually done, never short of 100 % or past it. Its rate and ETA
+    start after the first frame."""
 
     def __init__(self, bar: Any) -> None:
         self.bar = bar
 
     def update(self, n: int = 1) -> None:
+        first = self.bar.n == 0 and not self.bar.disable
         if self.bar.total is not None and self.bar.n + n > self.bar.total:
             self.bar.total = self.bar.n + n
         self.bar.update(n)
+        if first:
+            # The first frame carries the warm-up (the first flows, a model's first pass), which
+            # later frames do not cost: rate and ETA count from after it, and show from then on.
+            done = self.bar.n
+            self.bar.reset(self.bar.total)  # restarts the timer and the rate's moving average
+            self.bar.initial = self.bar.n = self.bar.last_print_n = done
+            self.bar.bar_format = None
+            self.bar.refresh()
 
     def close(self) -> None:
         if self.bar.total is not None and self.bar.n != self.bar.total:
@@ -51,7 +64,10 @@ def progress_bar(enabled: bool) -> Any:
     def make(total: int | None, label: str) -> Any:
         from tqdm import tqdm
 
-        return _Exact(tqdm(total=total, unit="frame", desc=label, disable=not enabled, file=sys.stderr, **_width()))
+        # No rate or ETA until the first frame is done (see _Exact.update).
+        first = {"bar_format": FIRST_FRAME_FORMAT} if total is not None else {}
+        bar = tqdm(total=total, unit="frame", desc=label, disable=not enabled, file=sys.stderr, **_width(), **first)
+        return _Exact(bar)
 
     return make
 
