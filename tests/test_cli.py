@@ -707,3 +707,26 @@ def test_the_eta_starts_after_the_first_frame(tmp_path) -> None:
     # The first frame carries the warm-up: no rate or ETA is shown from it, one is after it.
     assert all(not re.search(r"<\d", seg) for n, seg in bars if n <= 1), bars[:4]
     assert any(re.search(r"<\d", seg) for n, seg in bars if n >= 2)
+
+
+def test_help_shows_plain_placeholders() -> None:
+    import re
+
+    import typer.main
+    from typer.testing import CliRunner
+
+    from rsfix.cli.main import app
+
+    root = typer.main.get_command(app)
+    paths = [[]] + [[n] for n in root.commands] + [["weights", n] for n in root.commands["weights"].commands]
+    for path in paths:
+        text = CliRunner().invoke(app, [*path, "--help"], env={"COLUMNS": "200"}).stdout
+        assert "Usage:" in text, path
+        usage = next(line for line in text.splitlines() if "Usage:" in line)
+        # No type column (<bool>, <str>, <list[str]>) and no braces around arguments; the
+        # braces of --name's own {stem} fields are its documented syntax, not placeholders.
+        assert not re.search(r"<(bool|str|int|float|list|path)", text), (path, text)
+        assert "{" not in usage, (path, usage)
+    usage = CliRunner().invoke(app, ["correct", "--help"], env={"COLUMNS": "200"}).stdout
+    assert "INPUT..." in usage and re.search(r"--output\s+-o\s+TEXT", usage), usage
+    assert "FOLDER" in CliRunner().invoke(app, ["frames", "--help"], env={"COLUMNS": "200"}).stdout

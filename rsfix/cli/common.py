@@ -12,6 +12,7 @@ from fractions import Fraction
 from typing import Any, Callable, NoReturn, TypeVar
 
 import typer
+from typer.core import TyperCommand, TyperGroup
 
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
@@ -115,3 +116,61 @@ def parse_fps(text: str | None) -> Fraction | None:
     if rate <= 0:
         raise UserError(f"--fps must be a number or a fraction like 30000/1001, got {text!r}", EXIT_USAGE)
     return rate
+
+
+def _plain_metavar(param: Any) -> None:
+    """Give a parameter the plain placeholder help should show: nothing on a flag, ``N`` /
+    ``NUMBER`` / ``PATH`` / ``TEXT`` or its choices on an option, its name in capitals on an argument."""
+    if getattr(param, "param_type_name", "") == "argument":
+        name = (param.name or "arg").upper()
+        many = param.nargs != 1
+        param.metavar = (name[:-1] if many and name.endswith("S") else name) + ("..." if many else "")
+        # typer 0.2x adds a type column (<list[str]>) beside an argument's name; the name says it.
+        param.display_type_rich = lambda ctx: None
+        return
+    if getattr(param, "is_flag", False):
+        param.metavar = ""
+    elif param.metavar is None:
+        param.metavar = _value_metavar(param)
+
+
+def _value_metavar(param: Any) -> str:
+    """``a|b|c`` for a choice, ``N``, ``NUMBER`` or ``PATH`` by type, else ``TEXT``."""
+    from pathlib import Path
+
+    desc = getattr(param, "type_descriptor", None)  # typer 0.2x; older ones carry a Click type
+    choices = getattr(desc, "choices", None) if getattr(desc, "is_choice", False) else None
+    choices = choices or getattr(getattr(param, "type", None), "choices", None)
+    if choices:
+        return "|".join(str(getattr(c, "value", c)) for c in choices)
+    annotation = getattr(desc, "annotation", None)
+    if annotation in (int, float) or annotation is Path:
+        return {int: "N", float: "NUMBER"}.get(annotation, "PATH")  # type: ignore[arg-type]
+    click_type = getattr(getattr(param, "type", None), "name", "")
+    return {"integer": "N", "float": "NUMBER", "path": "PATH"}.get(click_type, "TEXT")
+
+
+class PlainHelp(TyperCommand):
+    """A command whose ``--help`` shows plain placeholders (``INPUT...``, ``FOLDER``, ``N``, none
+    on flags) instead of typer 0.2x's type column (``<bool>``, ``<str>``, ``<list[str]>``) and
+    braces around required arguments (``{inputs}...``), which read as syntax to type."""
+
+    def get_params(self, ctx: Any) -> list[Any]:
+        params = super().get_params(ctx)
+        for p in params:
+            _plain_metavar(p)
+        return params
+
+    def collect_usage_pieces(self, ctx: Any) -> list[str]:
+        pieces = [self.options_metavar] if self.options_metavar else []
+        return pieces + [p.metavar for p in self.get_params(ctx) if p.param_type_name == "argument"]
+
+
+class PlainHelpGroup(TyperGroup):
+    """:class:`PlainHelp` for a command group (``rsfix --help``, ``rsfix weights --help``)."""
+
+    def get_params(self, ctx: Any) -> list[Any]:
+        params = super().get_params(ctx)
+        for p in params:
+            _plain_metavar(p)
+        return params

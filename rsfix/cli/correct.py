@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Optional
 import typer
 
 from rsfix.cli import report
-from rsfix.cli.common import EXIT_USAGE, Precision, UserError, cli_errors, parse_fps
+from rsfix.cli.common import EXIT_USAGE, PlainHelp, Precision, UserError, cli_errors, parse_fps
 from rsfix.cli.options import (
     P_ENCODE,
     P_OUTPUT,
@@ -520,5 +520,5 @@ def frames(
 
 
 def register(app: typer.Typer) -> None:
-    app.command("correct", no_args_is_help=True)(cli_errors(correct))
-    app.command("frames", no_args_is_help=True)(cli_errors(frames))
+    app.command("correct", no_args_is_help=True, cls=PlainHelp)(cli_errors(correct))
+    app.command("frames", no_args_is_help=True, cls=PlainHelp)(cli_errors(frames))

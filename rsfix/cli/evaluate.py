@@ -9,7 +9,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from rsfix.cli.common import MotionPreset, Precision, UserError, cli_errors
+from rsfix.cli.common import MotionPreset, PlainHelp, Precision, UserError, cli_errors
 from rsfix.methods.registry import HYBRID_WEIGHTS_NAME, method_names
 
 # The registry's methods and the do-nothing baseline.
@@ -213,4 +213,4 @@ def _pair_table(scores: list, title: str) -> None:
 
 
 def register(app: typer.Typer) -> None:
-    app.command("eval", no_args_is_help=True)(cli_errors(eval_command))
+    app.command("eval", no_args_is_help=True, cls=PlainHelp)(cli_errors(eval_command))

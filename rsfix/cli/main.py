@@ -13,12 +13,20 @@ from typing import Annotated, Optional
 import typer
 
 from rsfix._version import __version__
-from rsfix.cli.common import EXIT_INTERRUPTED, EXIT_PIPE_CLOSED, EXIT_USAGE, UserError, quiet_closed_stdout
+from rsfix.cli.common import (
+    EXIT_INTERRUPTED,
+    EXIT_PIPE_CLOSED,
+    EXIT_USAGE,
+    PlainHelpGroup,
+    UserError,
+    quiet_closed_stdout,
+)
 
 # Modules under rsfix.cli that define ``register(app: typer.Typer) -> None``.
 COMMAND_MODULES = ("weights", "correct", "readout", "train", "synth", "evaluate")
 
 app = typer.Typer(
+    cls=PlainHelpGroup,
     name="rsfix",
     help="Remove rolling-shutter distortion (skew, wobble, jello) from videos and image sequences.",
     no_args_is_help=True,

@@ -14,7 +14,7 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from rsfix.cli.common import UserError, cli_errors, parse_fps
+from rsfix.cli.common import PlainHelp, UserError, cli_errors, parse_fps
 from rsfix.cli.options import ScanOpt
 from rsfix.pipeline.scan import Scan
 from rsfix.video.reader import STDIO
@@ -155,4 +155,4 @@ def readout_command(
 
 def register(app: typer.Typer) -> None:
     """Add ``rsfix readout`` to the application."""
-    app.command("readout", no_args_is_help=True)(readout_command)
+    app.command("readout", no_args_is_help=True, cls=PlainHelp)(readout_command)

@@ -18,7 +18,7 @@ from typing import Annotated, Any
 
 import typer
 
-from rsfix.cli.common import MotionPreset, fail
+from rsfix.cli.common import MotionPreset, PlainHelp, fail
 
 MOTION_CHOICES = tuple(m.value for m in MotionPreset)
 SCENE_CHOICES = ("planes", "plane")
@@ -256,4 +256,4 @@ def synth_command(
 
 def register(app: typer.Typer) -> None:
     """Add ``rsfix synth`` to the application."""
-    app.command("synth", rich_help_panel="Data")(synth_command)
+    app.command("synth", rich_help_panel="Data", cls=PlainHelp)(synth_command)

@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from rsfix.cli.common import MotionPreset, Precision, UserError, cli_errors
+from rsfix.cli.common import MotionPreset, PlainHelp, Precision, UserError, cli_errors
 
 DATA = "Data"
 OPT = "Optimisation"
@@ -210,4 +210,4 @@ def train_command(
 
 
 def register(app: typer.Typer) -> None:
-    app.command("train", no_args_is_help=True)(cli_errors(train_command))
+    app.command("train", no_args_is_help=True, cls=PlainHelp)(cli_errors(train_command))

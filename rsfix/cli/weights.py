@@ -8,12 +8,12 @@ from typing import Annotated
 
 import typer
 
-from rsfix.cli.common import UserError, cli_errors
+from rsfix.cli.common import PlainHelp, PlainHelpGroup, UserError, cli_errors
 
-weights_app = typer.Typer(help="Convert and inspect SUNet weights files.", no_args_is_help=True)
+weights_app = typer.Typer(help="Convert and inspect SUNet weights files.", no_args_is_help=True, cls=PlainHelpGroup)
 
 
-@weights_app.command("convert")
+@weights_app.command("convert", cls=PlainHelp)
 @cli_errors
 def convert(
     src: Annotated[Path, typer.Argument(help="Official pre_net_G.pth or an rsfix .safetensors file.")],
@@ -53,7 +53,7 @@ def convert(
     )
 
 
-@weights_app.command("info")
+@weights_app.command("info", cls=PlainHelp)
 @cli_errors
 def info(
     path: Annotated[Path, typer.Argument(help="A .pth or .safetensors weights file.")],
