@@ -597,33 +597,21 @@ def test_every_option_is_documented_with_its_default() -> None:
     assert not undocumented and not wrong_default, (undocumented, wrong_default)
 
 
-def test_progress_bar_draws_on_a_terminal_of_unknown_size(tmp_path) -> None:
+def _stderr_on_pty(args: list[str], size: tuple[int, int] | None = None) -> tuple[int, bytes]:
+    """Run ``rsfix ARGS`` on the bundled sample with stderr on a new pty (0x0 unless ``size`` =
+    (rows, columns)); its exit code and everything it wrote there."""
+    import fcntl
     import pty
+    import struct
+    import termios
 
     root = Path(__file__).resolve().parents[1]
-    master, slave = pty.openpty()  # a new pty reports 0x0, like `script`
+    master, slave = pty.openpty()
+    if size is not None:
+        fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", *size, 0, 0))
     try:
-        assert os.get_terminal_size(slave).columns == 0
-        p = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "rsfix",
-                "correct",
-                str(root / "samples" / "rs_sample.mp4"),
-                "-o",
-                str(tmp_path / "o.mp4"),
-                "-m",
-                "flow",
-                "--readout",
-                "1",
-                "--progress",
-            ],
-            stderr=slave,
-            stdout=subprocess.DEVNULL,
-            cwd=root,
-            timeout=300,
-        )
+        cmd = [sys.executable, "-m", "rsfix", "correct", str(root / "samples" / "rs_sample.mp4"), *args]
+        p = subprocess.run(cmd, stderr=slave, stdout=subprocess.DEVNULL, cwd=root, timeout=300)
     finally:
         os.close(slave)
     out = b""
@@ -636,7 +624,18 @@ def test_progress_bar_draws_on_a_terminal_of_unknown_size(tmp_path) -> None:
             break
         out += chunk
     os.close(master)
-    assert p.returncode == 0
+    return p.returncode, out
+
+
+def test_progress_bar_draws_on_a_terminal_of_unknown_size(tmp_path) -> None:
+    import pty
+
+    master, slave = pty.openpty()  # a new pty reports 0x0, like `script`
+    assert os.get_terminal_size(slave).columns == 0
+    os.close(master)
+    os.close(slave)
+    code, out = _stderr_on_pty(["-o", str(tmp_path / "o.mp4"), "-m", "flow", "--readout", "1", "--progress"])
+    assert code == 0
     assert b"100%|" in out and b"24/24" in out, out[-400:]
 
 
@@ -670,37 +669,10 @@ def test_the_summary_reports_the_wait_from_launch_beside_the_correction_rate(tmp
 
 
 def test_the_eta_starts_after_the_first_frame(tmp_path) -> None:
-    import fcntl
-    import pty
     import re
-    import struct
-    import termios
 
-    root = Path(__file__).resolve().parents[1]
-    master, slave = pty.openpty()
-    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 120, 0, 0))
-    try:
-        cmd = [sys.executable, "-m", "rsfix", "correct", str(root / "samples" / "rs_sample.mp4")]
-        p = subprocess.run(
-            [*cmd, "-o", str(tmp_path / "o.mp4"), "-m", "wobble", "--progress"],
-            stderr=slave,
-            stdout=subprocess.DEVNULL,
-            cwd=root,
-            timeout=300,
-        )
-    finally:
-        os.close(slave)
-    out = b""
-    while True:
-        try:
-            chunk = os.read(master, 65536)
-        except OSError:
-            break
-        if not chunk:
-            break
-        out += chunk
-    os.close(master)
-    assert p.returncode == 0
+    code, out = _stderr_on_pty(["-o", str(tmp_path / "o.mp4"), "-m", "wobble", "--progress"], size=(24, 120))
+    assert code == 0
     bars = [
         (int(m.group(1)), seg) for seg in out.decode(errors="replace").split("\r") if (m := re.search(r"(\d+)/24", seg))
     ]

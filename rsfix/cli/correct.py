@@ -195,7 +195,6 @@ def _build_one(s: Settings, readout: float) -> "Corrector":
 def _per_input(s: Settings) -> Any:
     """A :data:`rsfix.pipeline.job.CorrectorFor` that resolves ``--readout`` for each input: a
     file by a pass over the whole clip, a pipe or an image folder from its first frames."""
-    from rsfix.methods.readout_profiles import ProfileError
     from rsfix.pipeline.videos import readout_corrector_for
 
     make = readout_corrector_for(lambda value: _build_one(s, value), s.readout, s.job.scan, s.options.focal_px)  # type: ignore[arg-type]
@@ -203,7 +202,7 @@ def _per_input(s: Settings) -> Any:
     def checked(head: Any, info: Any, src: str) -> Any:
         try:
             return make(head, info, src)
-        except (ValueError, ProfileError) as e:
+        except ValueError as e:
             raise UserError(str(e)) from None
 
     return checked

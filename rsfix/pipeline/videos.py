@@ -41,7 +41,7 @@ def readout_corrector_for(
 ) -> CorrectorFor:
     """A :data:`rsfix.pipeline.job.CorrectorFor` that resolves ``spec`` for each input and builds
     its corrector with ``build(readout)``. ValueError for a readout that cannot apply (ms longer
-    than the frame period) or an unreadable profiles file."""
+    than the frame period); an unreadable profiles file is a note, not an error."""
 
     def make(head: Any, info: Any, src: str) -> tuple[Corrector, list[str], dict[str, Any]]:
         frames = [to_top_to_bottom(f, scan) for f in head]

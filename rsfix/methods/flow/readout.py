@@ -557,9 +557,9 @@ def estimate_from_observations(obs: BandObservations, frame_step: int = 1) -> Re
     # A window shaking less than a fifth as much as the shakiest one adds more noise than signal.
     shake = [shake_px(_window(obs, sl)) for sl in parts]
     bar = max(SHAKE_PX, 0.2 * max(shake))
-    parts = [sl for sl, sh in zip(parts, shake) if sh >= bar]
     # The readout is one number per clip: the shakiest MAX_FIT_WINDOWS windows carry it (cost).
-    parts = sorted(sorted(parts, key=lambda sl: -shake_px(_window(obs, sl)))[:MAX_FIT_WINDOWS], key=lambda sl: sl.start)
+    kept = sorted((sh, sl.start, sl) for sl, sh in zip(parts, shake) if sh >= bar)[::-1][:MAX_FIT_WINDOWS]
+    parts = sorted((sl for _, _, sl in kept), key=lambda sl: sl.start)
     if not parts:
         # Steady or smoothly accelerating motion: its only trace of the readout is a row
         # pattern that follows the acceleration, which parallax (depth that changes along the
