@@ -43,7 +43,9 @@ def _frames(width: int, height: int, n: int = 3) -> list[np.ndarray]:
 @pytest.mark.parametrize("size", [(37, 29), (9, 8)])
 def test_frames_out_match_frames_in(name: str, size: tuple[int, int], options: dict[str, dict]) -> None:
     corrector = build_corrector(name, **options.get(name, {}))
-    assert corrector.name == name and corrector.lookahead == 0 and corrector.frame_dtype is np.uint8
+    assert corrector.name == name and corrector.frame_dtype is np.uint8
+    # A look-ahead is honoured only through a window call (the pipeline refuses it otherwise).
+    assert corrector.lookahead == 0 or callable(getattr(corrector, "correct_window", None))
     desc = corrector.describe()
     assert desc["method"] == name and str(desc["device"]) == str(corrector.device)
     frames = _frames(*size)
@@ -82,7 +84,7 @@ def test_target_options_are_honoured_or_refused_in_one_line(name: str, options: 
 
 def test_auto_is_a_registered_method_and_unknown_names_list_the_choices() -> None:
     assert build_corrector("auto").name in METHODS
-    with pytest.raises(ValueError, match="choose one of: auto, flow, wobble, sunet, hybrid"):
+    with pytest.raises(ValueError, match="choose one of: auto, flow, wobble, accel, sunet, hybrid"):
         build_corrector("magic")
     with pytest.raises(ValueError, match="unknown option"):
         build_corrector("flow", speed=3)

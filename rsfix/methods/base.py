@@ -43,8 +43,11 @@ class Corrector(Protocol):
     Attributes:
         name: the registry's name of the method ("flow", "wobble", "sunet", "hybrid").
         device: where it computes (a ``torch.device`` or ``"cpu"``; ``str(device)`` names it).
-        lookahead: frames after ``cur`` the method needs (0 for every method today: each
-            output comes from its pair alone; a three-frame method would declare 1).
+        lookahead: frames after ``cur`` the method looks at (0: each output comes from its
+            pair alone; ``accel`` declares 1). A method with a look-ahead also has
+            ``correct_window(frames, want_flow)``, which corrects ``frames[1]`` from the
+            window (prev, cur, next 1..lookahead); the pipeline calls ``correct_batch`` for
+            the frames at the end of a stream, whose window the input does not fill.
         frame_dtype: the frames it takes (``np.uint8``).
     """
 

@@ -1,15 +1,19 @@
-"""The sliding two-frame window: a stream of RS frames in, a stream of corrected frames out.
+"""The sliding window: a stream of RS frames in, a stream of corrected frames out.
 
 Frame convention: output frame i (i >= 1) is the global-shutter image at the first-scanline
-time of input frame i, computed from the pair (i-1, i). Frame 0 has no predecessor: it is the
-corrector's :meth:`~rsfix.methods.base.Corrector.correct_first` of the pair (0, 1) -- exactly
-at frame 0's own first scanline for the flow methods and the hybrid, and from the
+time of input frame i, computed from the pair (i-1, i), or, for a corrector that declares a
+look-ahead of L frames, from the window (i-1, i, ..., i+L) (its ``correct_window``); the
+last L frames, whose window the input does not fill, take the pair path (``correct_batch``).
+Frame 0 has no predecessor: it is the corrector's
+:meth:`~rsfix.methods.base.Corrector.correct_first` of the pair (0, 1) -- exactly at frame 0's
+own first scanline for the flow methods and the hybrid, and from the
 time-reversed pair for SUNet (:func:`rsfix.methods.base.correct_first_by_time_reversal`:
 up to one readout later than its nominal time).
 """
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
@@ -29,9 +33,11 @@ class _Job:
     prev: np.ndarray  # top-to-bottom frames as the corrector sees them
     cur: np.ndarray
     first: bool = False  # frame 0: the corrector's correct_first(prev, cur)
+    after: tuple[np.ndarray, ...] = ()  # the look-ahead frames after cur (a full window), else ()
 
 
-def _jobs(frames: Iterable[np.ndarray], scan: Scan) -> Iterator[_Job]:
+def _jobs(frames: Iterable[np.ndarray], scan: Scan, lookahead: int = 0) -> Iterator[_Job]:
+    """The jobs of a stream in output order, holding at most ``lookahead + 2`` frames."""
     it = iter(frames)
     first = next(it, None)
     second = next(it, None)
@@ -41,12 +47,24 @@ def _jobs(frames: Iterable[np.ndarray], scan: Scan) -> Iterator[_Job]:
         )
     f0, f1 = to_top_to_bottom(first, scan), to_top_to_bottom(second, scan)
     yield _Job(0, f0, f1, first=True)
-    yield _Job(1, f0, f1)
-    prev, i = f1, 2
-    for frame in it:
-        cur = to_top_to_bottom(frame, scan)
-        yield _Job(i, prev, cur)
-        prev, i = cur, i + 1
+    # held = [prev, cur, look-ahead frames...]: output frame i needs frames i-1 .. i+lookahead.
+    held = deque([f0, f1])
+    del first, second, f0, f1  # held owns them: dropped frames must not stay alive here
+    i = 1
+    while True:
+        if len(held) == lookahead + 2:
+            yield _Job(i, held[0], held[1], after=tuple(held)[2:])
+            held.popleft()
+            i += 1
+        frame = next(it, None)
+        if frame is None:
+            break
+        held.append(to_top_to_bottom(frame, scan))
+    # The end of the stream: the remaining frames have no full window; they take the pair path.
+    while len(held) >= 2:
+        yield _Job(i, held[0], held[1])
+        held.popleft()
+        i += 1
 
 
 def _undo(c: Correction, scan: Scan) -> Correction:
@@ -68,18 +86,19 @@ def correct_frames(
 ) -> Iterator[Correction]:
     """Correct a stream of HxWx3 uint8 RGB frames, yielding one Correction per input frame, in order.
 
-    Reads ahead only ``batch_size`` frames, so memory is flat in the video length.
+    Holds at most ``batch_size + lookahead + 1`` input frames (the corrector's look-ahead), so
+    memory is flat in the video length.
     Raises SequenceTooShortError for fewer than two frames.
     """
     if batch_size < 1:
         raise ValueError(f"batch size must be >= 1, got {batch_size}")
     batch: list[_Job] = []
-    if getattr(corrector, "lookahead", 0):
-        raise ValueError(
-            f"{corrector.name} declares a look-ahead of {corrector.lookahead} frame(s); this pipeline has none yet"
-        )
-    for job in _jobs(frames, Scan(scan)):
+    lookahead = int(getattr(corrector, "lookahead", 0))
+    if lookahead and not callable(getattr(corrector, "correct_window", None)):
+        raise ValueError(f"{corrector.name} declares a look-ahead of {lookahead} frame(s) but has no correct_window")
+    for job in _jobs(frames, Scan(scan), lookahead):
         batch.append(job)
+        del job  # only the batch holds it: its frames go as soon as the batch is done
         if len(batch) == batch_size:
             yield from _run(batch, corrector, Scan(scan), want_flow)
             batch = []
@@ -88,10 +107,15 @@ def correct_frames(
 
 
 def _run(batch: list[_Job], corrector: Corrector, scan: Scan, want_flow: bool) -> Iterator[Correction]:
-    pairs = [j for j in batch if not j.first]
+    pairs = [j for j in batch if not j.first and not j.after]
     out = iter(
         corrector.correct_batch([j.prev for j in pairs], [j.cur for j in pairs], want_flow=want_flow) if pairs else []
     )
     for job in batch:
-        c = corrector.correct_first(job.prev, job.cur, want_flow=want_flow) if job.first else next(out)
+        if job.first:
+            c = corrector.correct_first(job.prev, job.cur, want_flow=want_flow)
+        elif job.after:
+            c = corrector.correct_window([job.prev, job.cur, *job.after], want_flow=want_flow)  # type: ignore[attr-defined]
+        else:
+            c = next(out)
         yield _undo(c, scan)

@@ -22,7 +22,6 @@ docs/flow-method.md has the measurements behind each choice.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import time
 from dataclasses import dataclass
@@ -47,7 +46,7 @@ INPAINT_RADIUS = 3
 MIN_SIZE = 8  # smaller frames carry too little texture for any flow
 DIS_MIN_SIDE = 32  # see _dis_flow
 TIME_EPS = 0.05  # frame periods; keeps the weight of a frame captured exactly at tau finite
-MOTION_MODELS = ("constant", "wobble")
+MOTION_MODELS = ("constant", "wobble", "accel")
 MODEL_GRID = 256  # longest side of the grid the wobble correction is evaluated on
 
 
@@ -68,9 +67,12 @@ class FlowMethodConfig:
         target_frame: 1 (default): the target scanline belongs to ``cur``; 0: to ``prev``
             (how the video pipeline corrects a video's first frame, which has no predecessor).
         motion: ``constant`` (each pixel at constant image velocity between its two
-            captures) or ``wobble``: a camera-rotation trajectory with one vibration
+            captures), ``wobble``: a camera-rotation trajectory with one vibration
             frequency, fitted to the pair, corrects the constant-velocity displacements
-            (:mod:`rsfix.methods.flow.wobble`; 4-6x slower end to end at 640x480).
+            (:mod:`rsfix.methods.flow.wobble`; 4-6x slower end to end at 640x480), or
+            ``accel``: per-pixel quadratic trajectories through the previous, current and
+            next frame (:mod:`rsfix.methods.flow.accel`; a three-frame window, so the
+            corrector declares a look-ahead of one frame).
         focal_px: focal length in pixels for ``wobble`` (None: the frame width).
         finest_scale: DIS finest pyramid level (0 = full resolution, 1 = half, ...; None:
             the preset's own, 2 for ``ultrafast``/``fast``, i.e. the flow is estimated on a
@@ -139,12 +141,12 @@ class FlowMethodConfig:
         """
         if name not in QUALITY_PRESETS:
             raise ValueError(f"unknown quality preset {name!r}; choose one of: {', '.join(QUALITY_PRESETS)}")
-        motion = {"var_iters": None} if overrides.get("motion", "constant") != "constant" else {}
+        motion = {"var_iters": None} if overrides.get("motion", "constant") == "wobble" else {}
         return cls(**{**QUALITY_PRESETS[name], **motion, **overrides})
 
     @property
     def method_name(self) -> str:
-        """The CLI's name of this configuration's method: "flow", or "wobble" with that motion model."""
+        """The CLI's name of this configuration's method: "flow", or the motion model's ("wobble", "accel")."""
         return "flow" if self.motion == "constant" else self.motion
 
 
@@ -388,8 +390,8 @@ def motion_extra(
     (full-resolution pixels), fitted on the full-resolution flows and evaluated on a coarser
     grid (the correction is smooth).
     """
-    if cfg.motion == "constant":
-        return None
+    if cfg.motion != "wobble":
+        return None  # constant velocity; accel needs a third frame (its window gives ``extra``)
     h, w = f01.shape[:2]
     grid = _grid(h, w)
     fit = fit_wobble(f01, f10, grey, gamma, cfg.focal_px, fb=(fb_error(f01, f10, grid), fb_error(f10, f01, grid)))
@@ -422,8 +424,9 @@ def warp_frames(
             on the frames' grid or a coarser one (pixels of their own grid).
         gamma, tau: readout fraction and target time (frame periods).
         consistency_px: forward-backward threshold in pixels of the flows' grid.
-        extra: per frame an HxWx2 float32 forward displacement (full-resolution pixels) added
-            to the constant-velocity model's (the motion model's correction), or None.
+        extra: per frame an hxwx2 float32 forward displacement added to the constant-velocity
+            model's (the motion model's correction), on any grid of the frame's aspect, in
+            pixels of that grid (the full-resolution frame's, or the work grid's), or None.
         fill_per_row: the densification's error scale (``fill_px``) divided by the height of
             the grid DIS ran on (so that it converts to any grid), or None: no densification.
 
@@ -599,7 +602,8 @@ def undistortion_flows(
         f01, f10 = (f + _resize_flow(d, (w, h)) for f, d in zip((f01, f10), fill_delta))
     out = [displacement_to_target(f01, 0, gamma, tau), displacement_to_target(f10, 1, gamma, tau)]
     if extra is not None:
-        out = [f + e for f, e in zip(out, extra)]
+        h, w = f01.shape[:2]
+        out = [f + (e if e.shape[:2] == (h, w) else _resize_flow(e, (w, h))) for f, e in zip(out, extra)]
     return out[0], out[1]
 
 
@@ -612,6 +616,8 @@ def run_flow_method(
     want_flow: bool = True,
     keep_parts: bool = False,
     timings: Timings | None = None,
+    flows: PairFlows | None = None,
+    extra: Sequence[np.ndarray] | None = None,
 ) -> FlowResult:
     """Correct one RS pair with the flow method: the one pipeline of the module docstring.
 
@@ -628,6 +634,11 @@ def run_flow_method(
         want_flow: also return the full-resolution undistortion flows.
         keep_parts: also return the intermediates (:class:`FlowParts`; implies the flows).
         timings: filled with per-stage milliseconds when given.
+        flows: the pair's DIS flows when already computed (:func:`estimate_flows` with this
+            ``cfg``; a video shares them between consecutive windows).
+        extra: per frame an hxwx2 float32 displacement added to the constant-velocity one
+            instead of ``cfg.motion``'s own (how ``accel`` passes what the next frame tells),
+            on any grid of the frame's aspect in pixels of that grid; None: ``cfg.motion``'s.
 
     Raises ValueError (one line) for frames that are not HxWx3 uint8 of one size >= 8x8.
     """
@@ -641,10 +652,11 @@ def run_flow_method(
         return _global_shutter(prev, cur, cfg.target_frame, want_flow, keep_parts)
     dis = dis_for(cfg) if dis is None else dis
     t0 = time.perf_counter()
-    flows = estimate_flows(prev, cur, cfg, dis)
+    flows = estimate_flows(prev, cur, cfg, dis) if flows is None else flows
     t_flow = time.perf_counter()
-    # The motion model was fitted and tuned on the raw full-resolution DIS flows.
-    extra = motion_extra(cfg, *flows.full(), flows.grey, gamma, tau) if cfg.motion != "constant" else None
+    if extra is None and cfg.motion == "wobble":
+        # The motion model was fitted and tuned on the raw full-resolution DIS flows.
+        extra = motion_extra(cfg, *flows.full(), flows.grey, gamma, tau)
     t1 = time.perf_counter()
     # fill_px is in pixels of the grid DIS ran on; warp_frames rescales it to its work grid.
     fill_per_row = None if cfg.fill_px is None else cfg.fill_px / flows.f01.shape[0]
@@ -717,45 +729,6 @@ def correct_pair_flow(
     """
     r = run_flow_method(prev, cur, cfg, dis, want_flow=want_flow)
     return Correction(image=r.image, flow_prev=r.flow_prev, flow_cur=r.flow_cur)
-
-
-class FlowCorrector:
-    """The flow method as a :class:`rsfix.methods.base.Corrector` (one DIS estimator reused).
-
-    ``name`` is ``cfg.method_name``: "flow", or "wobble" with that motion model. It runs on
-    the CPU (OpenCV).
-    """
-
-    lookahead = 0
-    frame_dtype = np.uint8
-    device = "cpu"
-
-    def __init__(self, cfg: FlowMethodConfig = FlowMethodConfig()) -> None:
-        self.cfg = cfg
-        self.name = cfg.method_name
-        self._dis = dis_for(cfg)
-
-    def describe(self) -> dict[str, object]:
-        return {
-            "method": self.name,
-            "quality": quality_name(self.cfg),
-            "readout": self.cfg.readout,
-            "target": self.cfg.target,
-            "device": self.device,
-        }
-
-    def correct_batch(
-        self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray], want_flow: bool = False
-    ) -> list[Correction]:
-        """Correct N pairs of HxWx3 uint8 RGB top-to-bottom frames; flows only if ``want_flow``."""
-        if len(prev) != len(cur):
-            raise ValueError(f"got {len(prev)} previous frames but {len(cur)} current frames")
-        return [correct_pair_flow(p, c, self.cfg, self._dis, want_flow) for p, c in zip(prev, cur)]
-
-    def correct_first(self, first: np.ndarray, second: np.ndarray, want_flow: bool = False) -> Correction:
-        """The GS frame at the target scanline of ``first`` (a video's frame 0), from the pair (first, second)."""
-        cfg = dataclasses.replace(self.cfg, target_frame=0)
-        return correct_pair_flow(first, second, cfg, self._dis, want_flow)
 
 
 def _check_frames(prev: np.ndarray, cur: np.ndarray) -> None:

@@ -13,7 +13,8 @@ import numpy as np
 import torch
 
 from rsfix.methods.base import Correction
-from rsfix.methods.flow.method import FlowCorrector, FlowMethodConfig, FlowParts, dis_for, run_flow_method
+from rsfix.methods.flow.corrector import FlowCorrector
+from rsfix.methods.flow.method import FlowMethodConfig, FlowParts, dis_for, run_flow_method
 from rsfix.methods.hybrid.model import HybridInputs, HybridNet, refine
 from rsfix.methods.registry import HYBRID_MODEL
 

@@ -1,0 +1,190 @@
+"""Methods that see a window of frames (``lookahead``): what the pipeline hands them, its
+memory, the ends of a stream, and ``accel``, which corrects acceleration from three frames."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import weakref
+from collections.abc import Sequence
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from media import make_clip
+
+from rsfix.data.trajectories import render_clip
+from rsfix.evaluation.metrics import psnr
+from rsfix.methods.base import Correction
+from rsfix.methods.registry import build_corrector
+from rsfix.pipeline.stream import correct_frames
+
+RSFIX = [sys.executable, "-m", "rsfix"]
+ENV = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+
+
+class WindowRecorder:
+    """A look-ahead-1 corrector that returns ``cur`` and records what every call was given."""
+
+    name = "window-recorder"
+    lookahead = 1
+    frame_dtype = np.uint8
+    device = "cpu"
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[str, list[int]]] = []
+
+    def describe(self) -> dict:
+        return {"method": self.name, "device": self.device}
+
+    def correct_first(self, first: np.ndarray, second: np.ndarray, want_flow: bool = False) -> Correction:
+        self.calls.append(("first", [int(first[0, 0, 0]), int(second[0, 0, 0])]))
+        return Correction(image=first.copy())
+
+    def correct_batch(
+        self, prev: Sequence[np.ndarray], cur: Sequence[np.ndarray], want_flow: bool = False
+    ) -> list[Correction]:
+        self.calls.extend(("pair", [int(p[0, 0, 0]), int(c[0, 0, 0])]) for p, c in zip(prev, cur))
+        return [Correction(image=c.copy()) for c in cur]
+
+    def correct_window(self, frames: Sequence[np.ndarray], want_flow: bool = False) -> Correction:
+        self.calls.append(("window", [int(f[0, 0, 0]) for f in frames]))
+        return Correction(image=frames[1].copy())
+
+
+def numbered(n: int) -> list[np.ndarray]:
+    """Frames that carry their index in every pixel (mod 256)."""
+    return [np.full((4, 6, 3), i % 256, np.uint8) for i in range(n)]
+
+
+@pytest.mark.parametrize("batch", [1, 3])
+def test_a_window_method_gets_its_frames_in_order_and_the_ends_fall_back(batch: int) -> None:
+    rec = WindowRecorder()
+    out = list(correct_frames(numbered(6), rec, batch_size=batch))
+    assert [int(o.image[0, 0, 0]) for o in out] == list(range(6))
+    # Outputs come in order; within a batch, the pair calls may run before the window calls.
+    assert sorted(rec.calls) == sorted(
+        [
+            ("first", [0, 1]),
+            ("window", [0, 1, 2]),
+            ("window", [1, 2, 3]),
+            ("window", [2, 3, 4]),
+            ("window", [3, 4, 5]),
+            ("pair", [4, 5]),  # the last frame has no successor: the two-frame path
+        ]
+    )
+
+
+def test_two_frames_take_the_two_frame_path() -> None:
+    rec = WindowRecorder()
+    out = list(correct_frames(numbered(2), rec))
+    assert len(out) == 2 and rec.calls == [("first", [0, 1]), ("pair", [0, 1])]
+
+
+def test_a_window_method_without_a_window_call_is_refused() -> None:
+    class NoWindow(WindowRecorder):
+        correct_window = None  # type: ignore[assignment]
+
+    with pytest.raises(ValueError, match="look-ahead of 1 frame"):
+        list(correct_frames(numbered(3), NoWindow()))
+
+
+@pytest.mark.parametrize("batch", [1, 4])
+def test_memory_stays_flat_over_1000_frames(batch: int) -> None:
+    alive: set[int] = set()
+    most = 0
+
+    def source():
+        nonlocal most
+        for i in range(1000):
+            f = np.full((4, 6, 3), i % 256, np.uint8)
+            alive.add(i)
+            weakref.finalize(f, alive.discard, i)
+            most = max(most, len(alive))
+            yield f
+            del f
+
+    n = 0
+    for _ in correct_frames(source(), WindowRecorder(), batch_size=batch):
+        n += 1
+    # prev + cur + the look-ahead, and a batch of jobs waiting: never the video.
+    assert n == 1000 and most <= 1 + 1 + 1 + batch
+
+
+# ----------------------------------------------------------------------------- accel
+
+
+def _u8(x: np.ndarray) -> np.ndarray:
+    return np.clip(np.rint(np.asarray(x) * 255.0), 0, 255).astype(np.uint8)
+
+
+@pytest.fixture(scope="module")
+def pan_turn() -> dict:
+    """A realistic pan that slows, stops and turns back (parallax, degradations), readout 0.8."""
+    clip = render_clip(5, "pan_turn", 8, width=320, height=240, gamma=0.8)
+    return {"rs": [_u8(x) for x in clip["rs"]], "gs": [_u8(x) for x in clip["gs_f"]], "mask": list(clip["mask"])}
+
+
+def _scores(images: list[np.ndarray], clip: dict) -> np.ndarray:
+    pairs = zip(images, clip["gs"], clip["mask"])
+    return np.array([psnr(a.astype(np.float32) / 255, b.astype(np.float32) / 255, m) for a, b, m in pairs])
+
+
+def test_accel_corrects_a_pan_that_slows_and_turns_better_than_two_frames(pan_turn: dict) -> None:
+    flow = [c.image for c in correct_frames(pan_turn["rs"], build_corrector("flow", readout=0.8))]
+    accel = [c.image for c in correct_frames(pan_turn["rs"], build_corrector("accel", readout=0.8))]
+    # The first and last frames have no full window: exactly the flow method's frames.
+    assert np.array_equal(flow[0], accel[0]) and np.array_equal(flow[-1], accel[-1])
+    gain = (_scores(accel, pan_turn) - _scores(flow, pan_turn))[1:-1]
+    # Measured +0.30 dB on average (0.76 dB at best, near the stop); no frame loses more than noise.
+    assert gain.mean() > 0.15 and gain.min() > -0.1, gain
+
+
+def test_accel_shares_each_pairs_flows_between_windows(pan_turn: dict, monkeypatch: pytest.MonkeyPatch) -> None:
+    from rsfix.methods.flow import corrector as module
+
+    calls = []
+    real = module.estimate_flows
+
+    def counting(a, b, cfg, dis):
+        calls.append(1)
+        return real(a, b, cfg, dis)
+
+    monkeypatch.setattr(module, "estimate_flows", counting)
+    out = list(correct_frames(pan_turn["rs"], build_corrector("accel", readout=0.8)))
+    # 8 frames, 7 pairs: each pair's flows once (frame 0's own pair path computes its own).
+    assert len(out) == 8 and len(calls) == 7
+
+
+def test_accel_through_a_folder_and_a_pipe(tmp_path: Path) -> None:
+    src = tmp_path / "seq"
+    src.mkdir()
+    rng = np.random.default_rng(0)
+    base = cv2.resize(rng.random((12, 16, 3)).astype(np.float32), (64, 48)) * 255
+    for i in range(5):
+        cv2.imwrite(str(src / f"f{i}.png"), np.roll(base, 2 * i + i * i // 2, axis=1).astype(np.uint8))
+    out = tmp_path / "fixed"
+    p = subprocess.run(
+        [*RSFIX, "frames", str(src), "-o", str(out), "--method", "accel", "--readout", "0.8", "-q"],
+        capture_output=True,
+        env=ENV,
+        timeout=120,
+    )
+    assert p.returncode == 0, p.stderr.decode()
+    assert sorted(x.name for x in out.iterdir() if not x.name.startswith(".")) == [f"f{i}.png" for i in range(5)]
+    clip = make_clip(tmp_path / "in.mkv", size="64x48", frames=6, source="mandelbrot")
+    p = subprocess.run(
+        [*RSFIX, "correct", "-", "-o", "-", "--method", "accel", "--readout", "0.8", "-q"],
+        input=clip.read_bytes(),
+        capture_output=True,
+        env=ENV,
+        timeout=120,
+    )
+    assert p.returncode == 0, p.stderr.decode()
+    (tmp_path / "out.mkv").write_bytes(p.stdout)
+    import av
+
+    with av.open(str(tmp_path / "out.mkv")) as c:
+        assert sum(1 for _ in c.decode(video=0)) == 6
