@@ -154,7 +154,7 @@ def test_accel_shares_each_pairs_flows_between_windows(pan_turn: dict, monkeypat
 
     monkeypatch.setattr(module, "estimate_flows", counting)
     out = list(correct_frames(pan_turn["rs"], build_corrector("accel", readout=0.8)))
-    # 8 frames, 7 pairs: each pair's flows once (frame 0's own pair path computes its own).
+    # 8 frames, 7 pairs: each pair's flows once (frames 0 and 1 share the pair (0, 1) too).
     assert len(out) == 8 and len(calls) == 7
 
 
@@ -188,3 +188,14 @@ def test_accel_through_a_folder_and_a_pipe(tmp_path: Path) -> None:
 
     with av.open(str(tmp_path / "out.mkv")) as c:
         assert sum(1 for _ in c.decode(video=0)) == 6
+
+
+def test_a_frame_refilled_in_place_is_not_taken_for_the_one_it_held(pan_turn: dict) -> None:
+    # The flows are cached by frame object; a caller that reuses its buffers must not get stale flows.
+    a, b = pan_turn["rs"][3].copy(), pan_turn["rs"][4].copy()
+    corrector = build_corrector("flow", readout=0.8)
+    corrector.correct_batch([a], [b])
+    b[...] = pan_turn["rs"][5]
+    a[...] = pan_turn["rs"][4]
+    fresh = build_corrector("flow", readout=0.8).correct_batch([a], [b])[0].image
+    assert np.array_equal(corrector.correct_batch([a], [b])[0].image, fresh)

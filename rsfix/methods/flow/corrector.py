@@ -4,8 +4,10 @@
 of three frames (prev, cur, next; ``lookahead`` 1) and adds the acceleration they show
 (:mod:`rsfix.methods.flow.accel`); where a frame has no successor (a video's last frame, a
 two-frame input) it takes the two-frame path, which is the ``flow`` method exactly. The DIS
-flows of a pair are computed once: consecutive windows share a pair, and the corrector keeps
-the flows of the last ``FLOW_CACHE`` pairs, keyed by the frame objects the pipeline passes.
+flows of a pair are computed once: consecutive windows share a pair, as do a video's frames 0
+and 1 (both come from the pair (0, 1)) for every flow method, and the corrector keeps the
+flows of the last ``FLOW_CACHE`` pairs, keyed by the frame objects it is given (and a sample
+of their pixels, so that a buffer refilled in place is not mistaken for the frame it held).
 """
 
 from __future__ import annotations
@@ -28,9 +30,15 @@ from rsfix.methods.flow.method import (
     quality_name,
     run_flow_method,
 )
-from rsfix.methods.flow.timing import check_readout, target_time
+from rsfix.methods.flow.timing import target_time
 
 FLOW_CACHE = 2  # pairs whose flows are kept (a three-frame window holds two)
+FINGERPRINT = 16  # pixels sampled per side to tell a frame's content from an in-place refill
+
+
+def _fingerprint(frame: np.ndarray) -> bytes:
+    h, w = frame.shape[:2]
+    return frame[:: max(1, h // FINGERPRINT), :: max(1, w // FINGERPRINT)].tobytes()
 
 
 class FlowCorrector:
@@ -49,7 +57,9 @@ class FlowCorrector:
         self.name = cfg.method_name
         self.lookahead = 1 if cfg.motion == "accel" else 0
         self._dis = dis_for(cfg)
-        self._flows: OrderedDict[tuple[int, int], tuple[np.ndarray, np.ndarray, PairFlows]] = OrderedDict()
+        # (id a, id b) -> (a, b, their fingerprints, flows): the frames are kept with their flows,
+        # so their ids cannot be reused by other arrays while cached.
+        self._flows: OrderedDict[tuple[int, int], tuple[np.ndarray, np.ndarray, bytes, PairFlows]] = OrderedDict()
 
     def describe(self) -> dict[str, object]:
         out: dict[str, object] = {
@@ -72,9 +82,7 @@ class FlowCorrector:
         """
         if len(prev) != len(cur):
             raise ValueError(f"got {len(prev)} previous frames but {len(cur)} current frames")
-        if self.lookahead:
-            return [self._correct(p, c, None, want_flow) for p, c in zip(prev, cur)]
-        return [correct_pair_flow(p, c, self.cfg, self._dis, want_flow) for p, c in zip(prev, cur)]
+        return [self._correct(p, c, None, want_flow) for p, c in zip(prev, cur)]
 
     def correct_window(self, frames: Sequence[np.ndarray], want_flow: bool = False) -> Correction:
         """Correct ``frames[1]`` from the window (prev, cur, next, ...): HxWx3 uint8 RGB
@@ -86,34 +94,42 @@ class FlowCorrector:
     def correct_first(self, first: np.ndarray, second: np.ndarray, want_flow: bool = False) -> Correction:
         """The GS frame at the target scanline of ``first`` (a video's frame 0), from the pair (first, second)."""
         cfg = dataclasses.replace(self.cfg, target_frame=0, motion="constant" if self.lookahead else self.cfg.motion)
-        return correct_pair_flow(first, second, cfg, self._dis, want_flow)
+        return self._correct(first, second, None, want_flow, cfg)
 
     def _pair_flows(self, a: np.ndarray, b: np.ndarray) -> PairFlows:
         """The DIS flows of (a, b), from the cache when this pair of frame objects was seen."""
-        key = (id(a), id(b))
+        key, prints = (id(a), id(b)), _fingerprint(a) + _fingerprint(b)
         hit = self._flows.get(key)
-        if hit is not None and hit[0] is a and hit[1] is b:
+        if hit is not None and hit[2] == prints:
             self._flows.move_to_end(key)
-            return hit[2]
+            return hit[3]
         flows = estimate_flows(a, b, self.cfg, self._dis)
-        # The frames are kept with their flows, so their ids cannot be reused while cached.
-        self._flows[key] = (a, b, flows)
+        self._flows[key] = (a, b, prints, flows)
         while len(self._flows) > FLOW_CACHE:
             self._flows.popitem(last=False)
         return flows
 
-    def _correct(self, prev: np.ndarray, cur: np.ndarray, nxt: np.ndarray | None, want_flow: bool) -> Correction:
-        _check_frames(prev, cur)
-        gamma = check_readout(self.cfg.readout)
-        if gamma == 0.0:
-            return correct_pair_flow(prev, cur, self.cfg, self._dis, want_flow)
+    def _correct(
+        self,
+        prev: np.ndarray,
+        cur: np.ndarray,
+        nxt: np.ndarray | None,
+        want_flow: bool,
+        cfg: FlowMethodConfig | None = None,
+    ) -> Correction:
+        """The pair (prev, cur) corrected with ``cfg`` (default ``self.cfg``), from cached flows,
+        plus the acceleration the pair (cur, nxt) shows when ``nxt`` is given."""
+        cfg = self.cfg if cfg is None else cfg
+        if cfg.readout == 0.0:
+            return correct_pair_flow(prev, cur, cfg, self._dis, want_flow)  # no flows needed
+        _check_frames(prev, cur)  # before the flows, for its one-line message
         before = self._pair_flows(prev, cur)
         extra = None
         if nxt is not None:
             _check_frames(cur, nxt)
-            tau = target_time(self.cfg.target, gamma, self.cfg.target_frame)
-            extra = window_extra(before, self._pair_flows(cur, nxt), gamma, tau, self.cfg.consistency_px)
-        r = run_flow_method(prev, cur, self.cfg, self._dis, want_flow=want_flow, flows=before, extra=extra)
+            tau = target_time(cfg.target, cfg.readout, cfg.target_frame)
+            extra = window_extra(before, self._pair_flows(cur, nxt), cfg.readout, tau, cfg.consistency_px)
+        r = run_flow_method(prev, cur, cfg, self._dis, want_flow=want_flow, flows=before, extra=extra)
         return Correction(image=r.image, flow_prev=r.flow_prev, flow_cur=r.flow_cur)
 
 
