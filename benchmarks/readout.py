@@ -229,19 +229,24 @@ def run_trajectories(args: argparse.Namespace) -> None:
             est = estimate_readout(frames)
             rows.setdefault(kind, []).append((gamma, est, time.perf_counter() - t))
             if args.verbose:
-                print(f"{kind:9s} seed {seed} truth {gamma:.2f} -> {est.value} {est.interval} {est.alternatives}")
-    head = "| kind | clips | within 0.05 | aliases (largest within 0.05) | cannot tell | confident, > 0.1 off"
-    print(f"{head} | interval holds truth | s |")
-    print("|---|---|---|---|---|---|---|---|")
+                print(
+                    f"{kind:9s} seed {seed} truth {gamma:.2f} -> {est.value} {est.interval} {est.alternatives}"
+                    + (" approximate" if est.approximate else "")
+                )
+    head = "| kind | clips | within 0.05 | of them approximate | aliases (largest within 0.05) | cannot tell"
+    print(f"{head} | confident, > 0.1 off | interval holds truth | s |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for kind, v in rows.items():
         ok = sum(e.value is not None and abs(e.value - g) <= 0.05 for g, e, _ in v)
+        approx = sum(e.value is not None and e.approximate and abs(e.value - g) <= 0.05 for g, e, _ in v)
         bad = sum(e.value is not None and abs(e.value - g) > 0.1 for g, e, _ in v)
         ali = [(g, e) for g, e, _ in v if e.value is None and e.alternatives]
         ali_ok = sum(abs(max(e.alternatives) - g) <= 0.05 for g, e in ali)
         cannot = sum(e.value is None and not e.alternatives for g, e, _ in v)
         cover = sum(e.interval[0] - 0.01 <= g <= e.interval[1] + 0.01 for g, e, _ in v)
         secs = np.mean([s for _, _, s in v])
-        print(f"| {kind} | {len(v)} | {ok} | {len(ali)} ({ali_ok}) | {cannot} | {bad} | {cover} | {secs:.1f} |")
+        cells = [kind, len(v), ok, approx, f"{len(ali)} ({ali_ok})", cannot, bad, cover, f"{secs:.1f}"]
+        print("| " + " | ".join(str(c) for c in cells) + " |")
 
 
 def main() -> None:

@@ -100,3 +100,95 @@ def test_cli_readout_auto_estimates_a_shaking_clip_and_notes_a_steady_pan(tmp_pa
     out = json.loads(r.stdout)
     assert out["readout"] == 1.0 and any(n.startswith("readout: cannot tell") for n in out["notes"])
     assert out["readout_source"] == "fallback"
+
+
+def _turning_pan(gamma: float, accelerating: bool, seed: int = 3, n_frames: int = 32) -> list[np.ndarray]:
+    """A pan that slows, stops and turns back (yaw rate 2.5 deg/frame * tanh, a pitch that does the
+    same a third as much) with hand tremor and a camera translation over planes at several depths
+    (parallax present); ``accelerating=False``: the same peak rate held constant, no tremor."""
+    t = np.arange(-4.0, n_frames + 4.0, 0.25)
+    peak, tau = np.deg2rad(2.5), 5.0
+    rot = np.zeros((len(t), 3))
+    if accelerating:
+        rot[:, 1] = -peak * tau * np.log(np.cosh((t - n_frames / 2) / tau))
+        rot[:, 0] = 0.3 * peak * tau * np.log(np.cosh((t - n_frames / 3) / tau))
+    else:
+        rot[:, 1] = peak * (t - n_frames / 2)
+    motion = Motion(
+        omega=(0.0, 0.0, 0.0),
+        velocity=(0.01, -0.004, 0.02),
+        path_t=tuple(float(x) for x in t),
+        path_r=tuple(tuple(float(x) for x in r) for r in rot),
+        # 0.01-0.02 deg of hand tremor at 7-12 Hz (30 fps); tremor is acceleration too (alone, with
+        # a constant pan rate, it told 0.60 here), so the constant-rate clip has none.
+        shake_amp=((0.0004, 0.0003, 0.0002), (0.0003, 0.0004, 0.0002)) if accelerating else (),
+        shake_freq=((0.31, 0.27, 0.36), (0.22, 0.41, 0.25)) if accelerating else (),
+        shake_phase=((0.3, 1.1, 2.0), (2.5, 0.7, 1.9)) if accelerating else (),
+    )
+    return render_rs_frames(
+        seed, SynthConfig(width=320, height=240, gamma=gamma, scene="planes", textures="val"), n_frames, motion
+    )
+
+
+def test_reads_the_readout_of_a_pan_that_slows_and_turns() -> None:
+    est = estimate_readout(_turning_pan(0.6, accelerating=True))
+    assert est.value is not None, est.reason
+    assert abs(est.value - 0.6) <= 0.05, est
+    assert est.interval[0] <= 0.6 <= est.interval[1]
+    assert est.approximate and "approximate" in est.reason
+
+
+def test_the_same_pan_at_a_constant_rate_cannot_tell() -> None:
+    est = estimate_readout(_turning_pan(0.6, accelerating=False))
+    assert est.value is None and est.reason.startswith("cannot tell"), est
+
+
+def test_second_differences_cancel_parallax() -> None:
+    """Second differences of a rotating and translating camera (exact, plus flow noise), whose
+    parallax is larger than the rotation's own second difference everywhere: the readout comes
+    out right, and a steady rotation says nothing."""
+    from rsfix.methods.flow.smooth_readout import SecondDifferences, _jacobian, estimate_smooth
+
+    h, w, focal, gamma = 240, 320, 320.0, 0.7
+    rng = np.random.default_rng(0)
+    ys, xs = np.meshgrid(np.arange(10.0, h, 20.0), np.arange(10.0, w, 20.0), indexing="ij")
+    xy = np.stack([xs.ravel(), ys.ravel()], 1)
+    rho = rng.uniform(0.0, 3.0, len(xy))  # inverse depth per cell: 0 (far) to 3 (near)
+
+    def theta(t: np.ndarray, turning: bool) -> np.ndarray:  # [n, 3] rad
+        if not turning:  # a steady pan, nothing else
+            return np.stack([0 * t, 0.04 * t, 0 * t], 1)
+        yaw = -0.04 * 5.0 * np.log(np.cosh((t - 15.0) / 5.0))  # slows, stops, turns back
+        tremor = [0.0005 * np.sin(2 * np.pi * 0.3 * t), 0.0003 * np.sin(2 * np.pi * 0.23 * t + 1)]
+        return np.stack([tremor[0], yaw, tremor[1]], 1)
+
+    def observations(turning: bool) -> SecondDifferences:
+        """Flows to both neighbours that obey the model's own timing (each match's row time, the
+        Jacobian at the flow's midpoint), solved by fixed-point iteration, plus the parallax."""
+        n = len(xy)
+        par = np.stack([2.0 * rho, 0.3 * rho], 1)  # px per frame: sideways drift over near planes
+        frames, fwds, backs = [], [], []
+        for k in range(1, 30):
+            t = k + gamma * (xy[:, 1] + 0.5) / h
+            flows = []
+            for step in (1, -1):
+                d = np.zeros((n, 2))
+                for _ in range(8):
+                    t2 = k + step + gamma * (xy[:, 1] + d[:, 1] + 0.5) / h
+                    rot = theta(t2, turning) - theta(t, turning)
+                    d = np.einsum("mci,mi->mc", _jacobian(xy + d / 2, h, w, focal), rot) + par * (t2 - t)[:, None]
+                flows.append(d)
+            frames.append(np.full(n, k))
+            fwds.append(flows[0])
+            backs.append(flows[1])
+        # Cell medians of DIS flow are good to about 0.05 px (the realistic clips' noise scale).
+        fwd = np.concatenate(fwds) + rng.normal(0.0, 0.05, (29 * n, 2))
+        back = np.concatenate(backs) + rng.normal(0.0, 0.05, (29 * n, 2))
+        return SecondDifferences(
+            np.concatenate(frames), np.zeros(len(fwd), int), np.tile(xy, (29, 1)), fwd, back, fwd + back,
+            np.ones(len(fwd)), h, w, focal,
+        )  # fmt: skip
+
+    est = estimate_smooth(observations(turning=True))
+    assert est.value is not None and abs(est.value - gamma) <= 0.03, est
+    assert estimate_smooth(observations(turning=False)).value is None

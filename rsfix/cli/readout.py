@@ -75,6 +75,7 @@ def _one(src: str, scan: Scan, focal_px: float | None, fps: Fraction | None, sav
         "interval": list(est.interval),
         "interval_ms": [round(v * period_ms, 2) for v in est.interval],
         "alternatives": list(est.alternatives),
+        "approximate": est.approximate,
         "reason": est.reason,
         "source": "estimate",
         "basis": basis,
@@ -99,10 +100,13 @@ def _one(src: str, scan: Scan, focal_px: float | None, fps: Fraction | None, sav
 def _print(r: dict[str, Any]) -> None:
     if r["readout"] is not None:
         lo, hi = r["interval"]
+        about = "about " if r["approximate"] else ""
         line = (
-            f"{r['input']}: readout {r['readout']:.2f} of the frame period ({r['readout_ms']:.1f} ms at "
+            f"{r['input']}: readout {about}{r['readout']:.2f} of the frame period ({r['readout_ms']:.1f} ms at "
             f"{r['fps']:.2f} fps), fits {lo:.2f}-{hi:.2f} ({r['interval_ms'][0]:.1f}-{r['interval_ms'][1]:.1f} ms)"
         )
+        if r["approximate"]:
+            line += "; approximate, read from smooth motion (a clip with shake gives a tighter value)"
     else:
         line = f"{r['input']}: {r['reason']}"
     typer.echo(line)

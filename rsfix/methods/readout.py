@@ -154,8 +154,10 @@ def resolve_readout(
             "(set --readout R or NNms, or measure it once with rsfix readout --save)"
         )
         return Resolution(FALLBACK, "fallback", est.interval, camera, tuple(notes))
+    about = "about " if est.approximate else ""
     notes.append(
-        f"readout estimated from {basis}: {est.value:.2f} of the frame period ({est.value * period_ms:.1f} ms), "
+        f"readout estimated from {basis}: {about}{est.value:.2f} of the frame period ({est.value * period_ms:.1f} ms), "
         f"fits from {est.interval[0]:.2f} to {est.interval[1]:.2f}"
+        + ("; approximate, read from smooth motion" if est.approximate else "")
     )
     return Resolution(float(est.value), "estimate", est.interval, camera, tuple(notes))

@@ -61,15 +61,17 @@ Algorithm (``estimate_readout``, ``estimate_from_observations``)
    ``alternatives`` lists them, the interval spans them); one run wider than ``MAX_WIDTH``
    means "cannot tell" (value None, with a one-line reason).
 
-What it does not read yet: smooth motion whose acceleration changes (a pan that slows and
-turns, sway, bumps). Its trace is a row slope equal to gamma times the time derivative of
-the pair increments, but parallax and lens geometry tilt the rows too; a regression that
-separates them (nuisance terms following the velocity) measured too noisy on 32-frame
-simulator clips with realistic degradations (docs/flow-method.md), so smooth motion still
-says "cannot tell".
+5. When the shake fit cannot tell (no shake, or an interval wider than ``SHAKE_SETTLES``, and
+   no aliases), smooth motion gets its turn: :mod:`rsfix.methods.flow.smooth_readout` fits
+   a rotation trajectory to the second differences of the same flows (fwd + back per point
+   of each frame with both neighbours), where parallax cancels. Its answer, if informative
+   and inside what the shake fit left open, is the value, flagged ``approximate`` (its
+   interval is wider, up to 0.4). Smooth motion's first-difference trace, a row slope equal
+   to gamma times the pair-to-pair change of the increments, is not used for gamma: parallax
+   and lens geometry tilt the rows too (docs/flow-method.md).
 
 Cost: 32 frames of 640x480 take about 1 s for steps 1-2 on one core (AMD EPYC, 2 cores);
-steps 3-4 about 1.2 s per window of shake (30 pairs).
+steps 3-4 about 1.2 s per window of shake (30 pairs); step 5 about 1 s per 30 frames.
 """
 
 from __future__ import annotations
@@ -82,6 +84,7 @@ import cv2
 import numpy as np
 
 from rsfix.methods.flow.method import _dis_flow, make_dis
+from rsfix.methods.flow.smooth_readout import SecondDifferences, consistent, estimate_smooth, frame_cells, t_stats
 
 WORK_WIDTH = 320  # columns the flows are computed on (frames are downscaled to it)
 DIS_PRESET = "medium"  # measured: half the band error of "fast" (row patterns 3 % vs 7 % too weak)
@@ -110,6 +113,7 @@ BLOCK = 3  # consecutive pairs per block of the paired test
 T_CRIT = 3.0
 MAX_WIDTH = 0.12  # widest interval still reported as a value
 MIN_PAIRS = 6
+SHAKE_SETTLES = 0.3  # a shake fit this sure (interval width) is not second-guessed by the smooth-motion fit
 SHAKE_PX = 0.1  # detrended frame-to-frame motion (work pixels, RMS) below which the motion counts as smooth
 
 
@@ -127,6 +131,8 @@ class ReadoutEstimate:
             (aliases of a single-frequency shake); the value prefers the largest.
         n_pairs: frame pairs used.
         profile: [G, 2] float64 (candidate gamma, t statistic against the best) for diagnostics.
+        approximate: the value comes from smooth motion (:mod:`rsfix.methods.flow.smooth_readout`),
+            with a wider interval than a shake gives (up to its MAX_WIDTH).
     """
 
     value: float | None
@@ -135,6 +141,7 @@ class ReadoutEstimate:
     alternatives: tuple[float, ...] = ()
     n_pairs: int = 0
     profile: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
+    approximate: bool = False
 
 
 @dataclass
@@ -149,6 +156,8 @@ class BandObservations:
         weight: [P, B] inlier share of the band's points in [0, 1] (0: band unusable).
         height: rows of the work frames.
         focal: focal length used by the band fits, work pixels.
+        second: per-cell second differences of the same flows, for smooth motion
+            (:mod:`rsfix.methods.flow.smooth_readout`); None when not computed.
     """
 
     delta: np.ndarray
@@ -157,6 +166,7 @@ class BandObservations:
     weight: np.ndarray
     height: int
     focal: float
+    second: SecondDifferences | None = None
 
 
 def _work_frames(frames: Sequence[np.ndarray], width: int) -> list[np.ndarray]:
@@ -222,10 +232,7 @@ def _band_rotations(
     ys = ys[: nb * BAND_ROWS]
     yy, xx = np.meshgrid(ys.astype(np.float32), xs.astype(np.float32), indexing="ij")
     f = flow[ys][:, xs]
-    land_x, land_y = xx + f[..., 0], yy + f[..., 1]
-    fb = cv2.remap(back, land_x, land_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=(1e4, 1e4))
-    ok = np.hypot(f[..., 0] + fb[..., 0], f[..., 1] + fb[..., 1]) < FB_PX
-    ok &= (land_x >= 0) & (land_x <= w - 1) & (land_y >= 0) & (land_y <= h - 1)
+    ok = consistent(f, back, xx, yy, FB_PX)
     if textured is not None:
         ok &= textured[ys][:, xs]
     xn, yn = (xx - (w - 1) / 2.0) / focal, (yy - (h - 1) / 2.0) / focal
@@ -270,16 +277,22 @@ def grey_observations(segments: Sequence[Sequence[np.ndarray]], focal: float) ->
     h, w = segments[0][0].shape
     dis = make_dis(DIS_PRESET)
     deltas, y_own, y_other, weight = [], [], [], []
+    cells: list[tuple[int, int, tuple[np.ndarray, ...]]] = []  # (run, centre frame, frame_cells)
     for n, grey in enumerate(segments):
         if n and deltas:
             deltas.append(np.zeros_like(deltas[-1]))
             y_own.append(y_own[-1])
             y_other.append(y_other[-1])
             weight.append(np.zeros_like(weight[-1]))
+        prev: tuple[np.ndarray, np.ndarray] | None = None
         for k in range(len(grey) - 1):
             fwd = _dis_flow(dis, grey[k], grey[k + 1])
             back = _dis_flow(dis, grey[k + 1], grey[k])
-            d, yc, vbar, wt = _band_rotations(fwd, back, focal, texture_mask(grey[k]))
+            textured = texture_mask(grey[k])
+            if prev is not None:  # frame k has both neighbours: its second differences
+                cells.append((n, k, frame_cells(fwd, back, prev[1], prev[0], textured, GRID_STEP, FB_PX)))
+            prev = (fwd, back)
+            d, yc, vbar, wt = _band_rotations(fwd, back, focal, textured)
             # A row's capture time refers to its centre: work row y covers [y, y + 1) of H rows.
             deltas.append(d)
             y_own.append((yc + 0.5) / h)
@@ -287,7 +300,19 @@ def grey_observations(segments: Sequence[Sequence[np.ndarray]], focal: float) ->
             weight.append(np.where(wt >= MIN_BAND_WEIGHT, wt, 0.0))
     if not deltas:
         raise ValueError("need at least one run of 2 frames")
-    return BandObservations(np.stack(deltas), np.stack(y_own), np.stack(y_other), np.stack(weight), h, focal)
+    second = SecondDifferences.empty(h, w, focal)
+    if cells:
+        parts = [c for _, _, c in cells]
+        sizes = [len(c[4]) for c in parts]
+        second = SecondDifferences(
+            np.repeat([k for _, k, _ in cells], sizes),
+            np.repeat([n for n, _, _ in cells], sizes),
+            *(np.concatenate([c[i] for c in parts]) for i in range(5)),
+            h,
+            w,
+            focal,
+        )
+    return BandObservations(np.stack(deltas), np.stack(y_own), np.stack(y_other), np.stack(weight), h, focal, second)
 
 
 # ----------------------------------------------------------------------------- trajectory fit
@@ -421,21 +446,6 @@ def _window(obs: BandObservations, sl: slice) -> BandObservations:
     return BandObservations(obs.delta[sl], obs.y_own[sl], obs.y_other[sl], obs.weight[sl], obs.height, obs.focal)
 
 
-def _t_stats(costs: np.ndarray, best: int) -> np.ndarray:
-    """Paired t statistic [G] of every candidate's cost against candidate ``best`` (costs [G, P]).
-
-    Pairs are grouped into blocks of BLOCK consecutive pairs (neighbouring pairs share a frame,
-    so their errors are not independent); t = mean / standard error of the block differences.
-    """
-    g, p = costs.shape
-    nblk = max(2, p // BLOCK) if p >= 2 * BLOCK else p
-    size = p // nblk
-    blocks = costs[:, : nblk * size].reshape(g, nblk, size).sum(2)
-    diff = blocks - blocks[best]
-    se = diff.std(1, ddof=1) / math.sqrt(nblk)
-    return diff.mean(1) / np.maximum(se, 1e-9 * (np.abs(diff).mean() + 1e-12))
-
-
 def _noise_scale(obs: BandObservations) -> np.ndarray:
     """Per-axis noise [3] of the band increments: robust spread of their band-to-band second difference."""
     return 1.4826 * np.median(np.abs(np.diff(obs.delta, 2, axis=1)), axis=(0, 1)) / math.sqrt(6) + 1e-12
@@ -542,7 +552,27 @@ def estimate_readout(
 
 
 def estimate_from_observations(obs: BandObservations, frame_step: int = 1) -> ReadoutEstimate:
-    """Steps 3-4 of the module docstring on band observations (:func:`band_observations`)."""
+    """Steps 3-5 of the module docstring on band observations (:func:`band_observations`)."""
+    est = _from_shake(obs, frame_step)
+    if est.value is not None or est.alternatives or est.n_pairs == 0:
+        # Aliases stay aliases: on the simulator's pans the shake fit reports aliases of tremor
+        # that are not the readout, and picking the one smooth motion also fits made it
+        # confidently wrong (0.62 and 0.73 for 0.52 and 0.59; docs/flow-method.md).
+        return est
+    if est.interval[1] - est.interval[0] <= SHAKE_SETTLES:
+        # The shake nearly tells (strong vibration, which the smooth model does not describe).
+        return est
+    # The shake fit cannot tell (no shake, or too little of it): the smooth-motion estimate, if
+    # it is informative and agrees with what the shake fit left open.
+    smooth = _from_smooth_motion(obs, frame_step, est.n_pairs)
+    lo, hi = est.interval
+    if smooth.value is not None and lo - 1e-9 <= smooth.value <= hi + 1e-9:
+        return smooth
+    return smooth if est.reason == _NO_SHAKE else est
+
+
+def _from_shake(obs: BandObservations, frame_step: int) -> ReadoutEstimate:
+    """Steps 3-4: the shake fit; ``n_pairs`` 0 when too few pairs are usable at all."""
     n_pairs = obs.delta.shape[0]
     parts = windows(obs)
     used = sum(sl.stop - sl.start for sl in parts)
@@ -551,7 +581,7 @@ def estimate_from_observations(obs: BandObservations, frame_step: int = 1) -> Re
             None,
             (0.0, 1.0),
             "cannot tell: too few reliable flow measurements (little texture, motion too fast, or cuts)",
-            n_pairs=n_pairs,
+            n_pairs=0,
         )
     # Only windows with shake carry the readout here; steady ones would only dilute the test.
     # A window shaking less than a fifth as much as the shakiest one adds more noise than signal.
@@ -561,17 +591,9 @@ def estimate_from_observations(obs: BandObservations, frame_step: int = 1) -> Re
     kept = sorted((sh, sl.start, sl) for sl, sh in zip(parts, shake) if sh >= bar)[::-1][:MAX_FIT_WINDOWS]
     parts = sorted((sl for _, _, sl in kept), key=lambda sl: sl.start)
     if not parts:
-        # Steady or smoothly accelerating motion: its only trace of the readout is a row
-        # pattern that follows the acceleration, which parallax (depth that changes along the
-        # rows) and lens geometry can mimic; this model does not separate them yet (measured:
-        # confident wrong values on the simulator's accelerating clips). Say so rather than guess.
-        return ReadoutEstimate(
-            None,
-            (0.0, 1.0),
-            "cannot tell: the camera moves smoothly (a steady pan or a slow acceleration, "
-            "no shake); this estimator reads the readout from shake",
-            n_pairs=n_pairs,
-        )
+        # No shake: smooth motion. Its first-difference row pattern follows the acceleration,
+        # which parallax and lens geometry mimic; the second differences (step 5) cancel parallax.
+        return ReadoutEstimate(None, (0.0, 1.0), _NO_SHAKE, n_pairs=n_pairs)
     step = float(frame_step)
     gammas = GAMMAS
     used = sum(sl.stop - sl.start for sl in parts)
@@ -592,7 +614,7 @@ def estimate_from_observations(obs: BandObservations, frame_step: int = 1) -> Re
         grid, costs = grid[order], costs[order]
     total = costs.sum(1)
     best = int(np.argmin(total))
-    t = _t_stats(costs, best)
+    t = t_stats(costs, best)
     ok = t < T_CRIT
     profile = np.stack([grid, t], 1)
     cands = [i for i in _local_minima(total) if ok[i]]
@@ -618,6 +640,29 @@ def estimate_from_observations(obs: BandObservations, frame_step: int = 1) -> Re
     value = float(grid[best]) if lo <= best <= hi else float(grid[min(range(lo, hi + 1), key=lambda i: total[i])])
     reason = f"readout {value:.2f} (fits from {interval[0]:.2f} to {interval[1]:.2f})"
     return ReadoutEstimate(value, interval, reason, (), used, profile)
+
+
+_NO_SHAKE = "cannot tell: no shake to fit"
+
+
+def _from_smooth_motion(obs: BandObservations, frame_step: int, n_pairs: int) -> ReadoutEstimate:
+    """The estimate of :mod:`rsfix.methods.flow.smooth_readout`, worded for users."""
+    smooth = estimate_smooth(obs.second, frame_step) if obs.second is not None else None
+    if smooth is None or smooth.value is None:
+        return ReadoutEstimate(
+            None,
+            (0.0, 1.0),
+            "cannot tell: the camera moves smoothly and steadily (no shake, and an acceleration that "
+            "does not change); film a pan that starts, slows and stops, or handheld motion",
+            n_pairs=n_pairs,
+            profile=smooth.profile if smooth is not None else np.zeros((0, 2)),
+        )
+    lo, hi = smooth.interval
+    reason = (
+        f"readout about {smooth.value:.2f}, approximate (fits from {lo:.2f} to {hi:.2f}; read from how "
+        f"smooth motion changes over {smooth.frames} frames, no shake)"
+    )
+    return ReadoutEstimate(smooth.value, smooth.interval, reason, (), n_pairs, smooth.profile, approximate=True)
 
 
 def _runs(ok: np.ndarray) -> list[tuple[int, int]]:
