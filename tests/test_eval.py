@@ -233,3 +233,27 @@ def test_eval_takes_the_realistic_presets_and_the_flow_quality(tmp_path: Path) -
     assert legacy.exit_code == 0 and "flow" in json.loads(legacy.stdout)["methods"]
     bad = runner.invoke(app, [*base, "--quality", "ultra"])
     assert bad.exit_code == 1 and "quality" in bad.stderr
+
+
+def test_eval_readout_auto_resolves_each_pair_and_two_frames_fall_back_to_one(tmp_path: Path) -> None:
+    """Pairs never tell their readout (two frames), so auto scores exactly as --readout 1.0 and
+    says so; --synth-val renders at a readout and needs a number."""
+    import json
+
+    from rsfix.cli.main import app
+
+    runner = CliRunner()
+    pairs = tmp_path / "pairs"
+    args = ["synth", str(pairs), "--layout", "pairs", "-n", "2", "--width", "96", "--height", "64"]
+    r = runner.invoke(app, [*args, "--textures", "val", "--motion", "smooth", "--seed", "5"])
+    assert r.exit_code == 0, r.output
+    runs = {}
+    for readout in ("auto", "1.0", "0.5"):
+        r = runner.invoke(app, ["eval", "--pairs", str(pairs), "-m", "flow", "--readout", readout, "--json", "-q"])
+        assert r.exit_code == 0, r.output
+        runs[readout] = json.loads(r.stdout)
+    assert runs["auto"]["readout"] == "auto" and runs["auto"]["readout_resolved"] == ["flow: 2 pairs fallback 1.00"]
+    assert runs["auto"]["methods"]["flow"] == runs["1.0"]["methods"]["flow"]
+    assert runs["auto"]["methods"]["flow"]["psnr"] != runs["0.5"]["methods"]["flow"]["psnr"]
+    bad = runner.invoke(app, ["eval", "--synth-val", "2", "--readout", "auto"])
+    assert bad.exit_code == 1 and "give --readout a number" in bad.stderr

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from motions import turning_pan
 
 from rsfix.data.synth import Motion, SynthConfig, render_rs_frames
 from rsfix.methods.flow.readout import estimate_readout
@@ -102,36 +103,8 @@ def test_cli_readout_auto_estimates_a_shaking_clip_and_notes_a_steady_pan(tmp_pa
     assert out["readout_source"] == "fallback"
 
 
-def _turning_pan(gamma: float, accelerating: bool, seed: int = 3, n_frames: int = 32) -> list[np.ndarray]:
-    """A pan that slows, stops and turns back (yaw rate 2.5 deg/frame * tanh, a pitch that does the
-    same a third as much) with hand tremor and a camera translation over planes at several depths
-    (parallax present); ``accelerating=False``: the same peak rate held constant, no tremor."""
-    t = np.arange(-4.0, n_frames + 4.0, 0.25)
-    peak, tau = np.deg2rad(2.5), 5.0
-    rot = np.zeros((len(t), 3))
-    if accelerating:
-        rot[:, 1] = -peak * tau * np.log(np.cosh((t - n_frames / 2) / tau))
-        rot[:, 0] = 0.3 * peak * tau * np.log(np.cosh((t - n_frames / 3) / tau))
-    else:
-        rot[:, 1] = peak * (t - n_frames / 2)
-    motion = Motion(
-        omega=(0.0, 0.0, 0.0),
-        velocity=(0.01, -0.004, 0.02),
-        path_t=tuple(float(x) for x in t),
-        path_r=tuple(tuple(float(x) for x in r) for r in rot),
-        # 0.01-0.02 deg of hand tremor at 7-12 Hz (30 fps); tremor is acceleration too (alone, with
-        # a constant pan rate, it told 0.60 here), so the constant-rate clip has none.
-        shake_amp=((0.0004, 0.0003, 0.0002), (0.0003, 0.0004, 0.0002)) if accelerating else (),
-        shake_freq=((0.31, 0.27, 0.36), (0.22, 0.41, 0.25)) if accelerating else (),
-        shake_phase=((0.3, 1.1, 2.0), (2.5, 0.7, 1.9)) if accelerating else (),
-    )
-    return render_rs_frames(
-        seed, SynthConfig(width=320, height=240, gamma=gamma, scene="planes", textures="val"), n_frames, motion
-    )
-
-
 def test_reads_the_readout_of_a_pan_that_slows_and_turns() -> None:
-    est = estimate_readout(_turning_pan(0.6, accelerating=True))
+    est = estimate_readout(turning_pan(0.6, accelerating=True))
     assert est.value is not None, est.reason
     assert abs(est.value - 0.6) <= 0.05, est
     assert est.interval[0] <= 0.6 <= est.interval[1]
@@ -139,7 +112,7 @@ def test_reads_the_readout_of_a_pan_that_slows_and_turns() -> None:
 
 
 def test_the_same_pan_at_a_constant_rate_cannot_tell() -> None:
-    est = estimate_readout(_turning_pan(0.6, accelerating=False))
+    est = estimate_readout(turning_pan(0.6, accelerating=False))
     assert est.value is None and est.reason.startswith("cannot tell"), est
 
 

@@ -11,6 +11,7 @@ from pathlib import Path
 import av
 import numpy as np
 import pytest
+from motions import turning_pan
 from typer.testing import CliRunner
 
 from rsfix.cli.main import app
@@ -97,6 +98,25 @@ def test_a_file_is_estimated_from_all_of_it_a_pipe_from_its_first_frames(steady_
     text = p.stderr.decode()  # the --json summary goes to stderr when stdout carries video
     assert "cannot tell" in text and "a file is estimated from the whole clip" in text, text
     assert '"readout_source": "fallback"' in text
+
+
+def test_smooth_motion_after_a_steady_opening_is_read_from_a_file_not_from_a_pipe(tmp_path) -> None:
+    """90 frames of a steady pan, then 40 of a pan that slows and turns back (no shake: the shake
+    fit cannot tell), readout 0.6: a file is read whole, a pipe only in its steady opening."""
+    cfg = SynthConfig(width=320, height=240, gamma=0.6, scene="planes", textures="val")
+    steady = render_rs_frames(3, cfg, 90, Motion(omega=PAN, velocity=(0.01, -0.005, 0.0)))
+    clip = _write(tmp_path / "clip.mkv", steady + turning_pan(0.6, accelerating=True, n_frames=40))
+    r = CliRunner().invoke(app, ["readout", str(clip), "--json"])
+    assert r.exit_code == 0, r.output
+    (out,) = json.loads(r.stdout)
+    assert out["readout"] is not None and abs(out["readout"] - 0.6) <= 0.05, out
+    assert out["interval"][0] <= 0.6 <= out["interval"][1] and out["approximate"] is True
+    p = subprocess.run(
+        [sys.executable, "-m", "rsfix", "readout", "-", "--json"], input=clip.read_bytes(), capture_output=True
+    )
+    assert p.returncode == 0, p.stderr.decode()
+    (piped,) = json.loads(p.stdout)
+    assert piped["readout"] is None and "cannot tell" in piped["reason"], piped
 
 
 def _shaky_frames(gamma: float, n: int = 30) -> list[np.ndarray]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from enum import Enum
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated, Any, Optional
 
 import typer
 
@@ -88,8 +88,14 @@ def eval_command(
     synth_width: Annotated[int, typer.Option(help="Width of --synth-val pairs.")] = 320,
     synth_height: Annotated[int, typer.Option(help="Height of --synth-val pairs.")] = 240,
     readout: Annotated[
-        float, typer.Option(help="Readout/frame period for the flow methods (and of --synth-val pairs).")
-    ] = 1.0,
+        str,
+        typer.Option(
+            help=(
+                "Readout/frame period for the flow methods (and of --synth-val pairs), or auto: "
+                "resolved per pair from its own frames as rsfix correct does (a pair cannot tell: 1.0)."
+            )
+        ),
+    ] = "1.0",
     limit: Annotated[int, typer.Option(help="Score at most N pairs (0 = all).")] = 0,
     device: Annotated[str, typer.Option(help="Device for SUNet: cpu, cuda, cuda:1, mps.")] = "cpu",
     precision: Annotated[Precision, typer.Option(help="SUNet's precision, as for rsfix correct.")] = Precision.auto,
@@ -121,8 +127,18 @@ def eval_command(
             raise UserError(f"{folder}: no such data folder")
     if csv is not None and not csv.parent.is_dir():
         raise UserError(f"{csv.parent}: no such folder for --csv")
+    auto_readout = readout.strip().lower() == "auto"
+    if auto_readout and synth_val:
+        raise UserError("--synth-val renders its pairs at a readout: give --readout a number")
+    try:
+        value = 1.0 if auto_readout else float(readout)
+    except ValueError:
+        raise UserError(f"--readout must be auto or a fraction of the frame period, got {readout!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise UserError(f"--readout must lie in [0, 1], got {value:g}")
 
     from rsfix.evaluation.evaluate import (
+        AutoReadoutMethod,
         IdentityMethod,
         build_method,
         evaluate,
@@ -137,18 +153,19 @@ def eval_command(
     runners = [IdentityMethod()]
     for name in methods:
         files = {"sunet": weights, "hybrid": hybrid_weights}
+        options: dict[str, Any] = dict(
+            weights=files.get(name, weights if name == "auto" else None),
+            target=target,
+            quality=quality,
+            device=device,
+            precision=precision.value,
+        )
         try:
-            runners.append(
-                build_method(
-                    name,
-                    weights=files.get(name, weights if name == "auto" else None),
-                    readout=readout,
-                    target=target,
-                    quality=quality,
-                    device=device,
-                    precision=precision.value,
-                )
-            )
+            if auto_readout and name in ("flow", "wobble", "accel", "auto"):
+                build_method(name, readout=1.0, **options)  # fail now, not on the first pair
+                runners.append(AutoReadoutMethod(name, _resolve_auto, **options))
+            else:
+                runners.append(build_method(name, readout=value, **options))
         except MethodError as e:
             raise UserError(str(e)) from None
     if data is not None:
@@ -158,7 +175,7 @@ def eval_command(
         samples = pair_folder_samples(pairs, target)
         title = f"{pairs} (target {target})"
     else:
-        samples = synth_val_samples(synth_val, synth_width, synth_height, motion.value, readout, realism, target)
+        samples = synth_val_samples(synth_val, synth_width, synth_height, motion.value, value, realism, target)
         what = motion.value if realism == "clean" else f"realism={realism}"
         title = f"synth val {synth_val} x {synth_width}x{synth_height} {what}"
     try:
@@ -169,6 +186,9 @@ def eval_command(
         raise UserError("no pairs to evaluate")
     summary = summarize(scores)
     subsets = summarize_subsets(scores)
+    resolved = _resolved_readouts(runners)
+    if resolved:
+        typer.echo("readout auto: " + "; ".join(resolved), err=True)
     if csv is not None:
         import csv as csvlib
 
@@ -183,7 +203,9 @@ def eval_command(
                 )
         tmp.replace(csv)
     if as_json:
-        out = {"data": title, "methods": summary}
+        out = {"data": title, "methods": summary, "readout": "auto" if auto_readout else value}
+        if resolved:
+            out["readout_resolved"] = resolved
         if subsets:
             out["subsets"] = subsets
             out["pairs"] = [dict(vars(s)) for s in scores]
@@ -194,6 +216,27 @@ def eval_command(
     for sub, summ in subsets.items():
         _table(summ, f"{title}: {sub} (mean of {int(next(iter(summ.values()))['pairs'])} pairs)")
     _table(summary, title)
+
+
+def _resolve_auto(frames: list) -> tuple[float, str]:
+    """``--readout auto`` for frames without a file, as ``rsfix correct`` resolves it."""
+    from rsfix.methods.readout import ReadoutSpec, resolve_readout
+
+    res = resolve_readout(ReadoutSpec(auto=True), frames, 30.0)
+    return res.value, res.source
+
+
+def _resolved_readouts(runners: list) -> list[str]:
+    """What ``--readout auto`` resolved to, per method: "flow: 6 pairs fallback 1.00"."""
+    from collections import Counter
+
+    out = []
+    for r in runners:
+        counts = Counter(getattr(r, "resolved", ()))
+        if counts:
+            parts = ", ".join(f"{n} pairs {source} {value:.2f}" for (value, source), n in sorted(counts.items()))
+            out.append(f"{r.name}: {parts}")
+    return out
 
 
 def _pair_table(scores: list, title: str) -> None:

@@ -13,7 +13,7 @@ the sample's mask, CRM-style), scikit-image SSIM and the paper-compatible SSIM
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -66,6 +66,29 @@ class CorrectorMethod:
     def predict(self, rs: torch.Tensor) -> np.ndarray:
         c = self.corrector.correct_batch([_uint8(rs[0])], [_uint8(rs[1])])[0]
         return c.image.astype(np.float32) * np.float32(1.0 / 255.0)
+
+
+class AutoReadoutMethod:
+    """Method ``name`` with ``--readout auto`` resolved per sample from its own frames by
+    ``resolve`` (the CLI passes the product's resolution: frames -> (readout, source)).
+
+    A pair is two frames, which can never tell the readout (docs/flow-method.md), so every pair
+    resolves to the fallback, 1.0; ``resolved`` keeps (value, source) per sample for the report.
+    """
+
+    def __init__(self, name: str, resolve: Callable[[list[np.ndarray]], tuple[float, str]], **options: Any) -> None:
+        self.name = name
+        self.resolve = resolve
+        self.options = options
+        self.resolved: list[tuple[float, str]] = []
+        self._by_value: dict[float, CorrectorMethod] = {}
+
+    def predict(self, rs: torch.Tensor) -> np.ndarray:
+        value, source = self.resolve([_uint8(rs[0]), _uint8(rs[1])])
+        self.resolved.append((value, source))
+        if value not in self._by_value:
+            self._by_value[value] = build_method(self.name, readout=value, **self.options)
+        return self._by_value[value].predict(rs)
 
 
 def build_method(name: str, **options: Any) -> CorrectorMethod:

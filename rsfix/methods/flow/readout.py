@@ -61,14 +61,17 @@ Algorithm (``estimate_readout``, ``estimate_from_observations``)
    ``alternatives`` lists them, the interval spans them); one run wider than ``MAX_WIDTH``
    means "cannot tell" (value None, with a one-line reason).
 
-5. When the shake fit cannot tell (no shake, or an interval wider than ``SHAKE_SETTLES``, and
-   no aliases), smooth motion gets its turn: :mod:`rsfix.methods.flow.smooth_readout` fits
-   a rotation trajectory to the second differences of the same flows (fwd + back per point
-   of each frame with both neighbours), where parallax cancels. Its answer, if informative
-   and inside what the shake fit left open, is the value, flagged ``approximate`` (its
-   interval is wider, up to 0.4). Smooth motion's first-difference trace, a row slope equal
-   to gamma times the pair-to-pair change of the increments, is not used for gamma: parallax
-   and lens geometry tilt the rows too (docs/flow-method.md).
+5. When the shake fit cannot tell (no shake, an interval wider than ``SHAKE_SETTLES``, or
+   aliases), smooth motion gets its turn: :mod:`rsfix.methods.flow.smooth_readout` fits a
+   rotation trajectory to the second differences of the same flows (fwd + back per point of
+   each frame with both neighbours), where parallax cancels. Its answer, if informative, is
+   the value, flagged ``approximate`` (its interval is wider): without aliases only if it lies
+   inside what the shake fit left open; with aliases it picks the one alias inside its interval
+   and within ``ALIAS_AGREES`` of its value (the value is that alias, the interval smooth
+   motion's own: on smooth motion the aliases can be tremor's, not the readout's).
+   Smooth motion's first-difference trace, a row slope equal to gamma times the pair-to-pair
+   change of the increments, is not used for gamma: parallax and lens geometry tilt the rows
+   too (docs/flow-method.md).
 
 Cost: 32 frames of 640x480 take about 1 s for steps 1-2 on one core (AMD EPYC, 2 cores);
 steps 3-4 about 1.2 s per window of shake (30 pairs); step 5 about 1 s per 30 frames.
@@ -77,7 +80,7 @@ steps 3-4 about 1.2 s per window of shake (30 pairs); step 5 about 1 s per 30 fr
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Sequence
 
 import cv2
@@ -113,6 +116,7 @@ BLOCK = 3  # consecutive pairs per block of the paired test
 T_CRIT = 3.0
 MAX_WIDTH = 0.12  # widest interval still reported as a value
 MIN_PAIRS = 6
+ALIAS_AGREES = 0.1  # an alias this close to the smooth-motion value is the one it picks
 SHAKE_SETTLES = 0.3  # a shake fit this sure (interval width) is not second-guessed by the smooth-motion fit
 SHAKE_PX = 0.1  # detrended frame-to-frame motion (work pixels, RMS) below which the motion counts as smooth
 
@@ -554,21 +558,37 @@ def estimate_readout(
 def estimate_from_observations(obs: BandObservations, frame_step: int = 1) -> ReadoutEstimate:
     """Steps 3-5 of the module docstring on band observations (:func:`band_observations`)."""
     est = _from_shake(obs, frame_step)
-    if est.value is not None or est.alternatives or est.n_pairs == 0:
-        # Aliases stay aliases: on the simulator's pans the shake fit reports aliases of tremor
-        # that are not the readout, and picking the one smooth motion also fits made it
-        # confidently wrong (0.62 and 0.73 for 0.52 and 0.59; docs/flow-method.md).
+    if est.value is not None or est.n_pairs == 0:
         return est
-    if est.interval[1] - est.interval[0] <= SHAKE_SETTLES:
+    if not est.alternatives and est.interval[1] - est.interval[0] <= SHAKE_SETTLES:
         # The shake nearly tells (strong vibration, which the smooth model does not describe).
         return est
-    # The shake fit cannot tell (no shake, or too little of it): the smooth-motion estimate, if
-    # it is informative and agrees with what the shake fit left open.
+    # The shake fit cannot tell (no shake, too little, or aliases): the smooth-motion estimate
+    # where it is informative. With aliases it picks the one its interval holds (below).
+    # Without aliases it must agree with what the shake fit left open.
     smooth = _from_smooth_motion(obs, frame_step, est.n_pairs)
+    if smooth.value is None:
+        return smooth if est.reason == _NO_SHAKE else est
+    if est.alternatives:
+        # The alias that smooth motion also fits (in its interval, near its value), if exactly
+        # one: its value (a shake's precision), with smooth motion's interval (on turning pans
+        # the aliases can be tremor's, so the interval stays the honest, wide one). A
+        # vibration's second differences can mislead the smooth fit, so it only ever chooses
+        # among the aliases (measured: 1.0 (0.90-1.00) on a drone clip at 0.85 whose aliases
+        # were 0.54 and 0.81; docs/flow-method.md).
+        lo, hi = smooth.interval
+        near = abs(np.asarray(est.alternatives) - smooth.value) <= ALIAS_AGREES
+        inside = [a for a, n in zip(est.alternatives, near) if n and lo - 1e-9 <= a <= hi + 1e-9]
+        if len(inside) != 1:
+            return est
+        aliases = ", ".join(f"{a:.2f}" for a in est.alternatives)
+        reason = (
+            f"readout about {inside[0]:.2f}, approximate: of the readouts a one-frequency shake fits ({aliases}), "
+            f"the one smooth motion also fits (from {lo:.2f} to {hi:.2f})"
+        )
+        return replace(smooth, value=inside[0], reason=reason)
     lo, hi = est.interval
-    if smooth.value is not None and lo - 1e-9 <= smooth.value <= hi + 1e-9:
-        return smooth
-    return smooth if est.reason == _NO_SHAKE else est
+    return smooth if lo - 1e-9 <= smooth.value <= hi + 1e-9 else est
 
 
 def _from_shake(obs: BandObservations, frame_step: int) -> ReadoutEstimate:

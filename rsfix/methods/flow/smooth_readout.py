@@ -83,6 +83,7 @@ BLOCK = 3  # frames per block of the paired test
 T_CRIT = 3.0
 MAX_WIDTH = 0.4  # widest interval still reported (as an approximate value)
 MIN_FRAMES = 8  # second differences a run needs to be fitted
+WINDOW_FRAMES = 32  # centre frames per separately fitted window
 MIN_SIGNAL = 3.0  # median |second difference| over the fit's noise scale below which nothing is told
 
 
@@ -233,26 +234,33 @@ class _Run:
 
 
 def _runs(sd: SecondDifferences) -> list[_Run]:
+    """The windows fitted separately: each run of consecutive frames cut into windows of about
+    WINDOW_FRAMES centre frames (runs with fewer than MIN_FRAMES are left out)."""
     out = []
     for r in np.unique(sd.run):
-        sel = sd.run == r
-        if len(np.unique(sd.frame[sel])) < MIN_FRAMES:
+        in_run = sd.run == r
+        frames = np.unique(sd.frame[in_run])
+        if len(frames) < MIN_FRAMES:
             continue
-        xy, fwd, back = sd.xy[sel], sd.fwd[sel], sd.back[sel]
-        u = (xy[:, 1] + 0.5) / sd.height
-        rows = (u, u + fwd[:, 1] / sd.height, u + back[:, 1] / sd.height)
-        out.append(
-            _Run(
-                sd.frame[sel],
-                rows,
-                _jacobian(xy + fwd / 2.0, sd.height, sd.width, sd.focal),
-                _jacobian(xy + back / 2.0, sd.height, sd.width, sd.focal),
-                sd.second[sel].T.reshape(-1),
-                np.tile(sd.weight[sel], 2),
-                (fwd - back).T.reshape(-1),
-            )
-        )
+        parts = max(1, round(len(frames) / WINDOW_FRAMES))
+        edges = np.linspace(0, len(frames), parts + 1).round().astype(int)
+        for a, b in zip(edges[:-1], edges[1:]):
+            out.append(_run(sd, in_run & (sd.frame >= frames[a]) & (sd.frame <= frames[b - 1])))
     return out
+
+
+def _run(sd: SecondDifferences, sel: np.ndarray) -> _Run:
+    xy, fwd, back = sd.xy[sel], sd.fwd[sel], sd.back[sel]
+    u = (xy[:, 1] + 0.5) / sd.height
+    return _Run(
+        sd.frame[sel],
+        (u, u + fwd[:, 1] / sd.height, u + back[:, 1] / sd.height),
+        _jacobian(xy + fwd / 2.0, sd.height, sd.width, sd.focal),
+        _jacobian(xy + back / 2.0, sd.height, sd.width, sd.focal),
+        sd.second[sel].T.reshape(-1),
+        np.tile(sd.weight[sel], 2),
+        (fwd - back).T.reshape(-1),
+    )
 
 
 def _penalty(ncols: int) -> np.ndarray:
@@ -308,8 +316,8 @@ def _run_costs(run: _Run, step: float, gammas: np.ndarray, scale: float) -> np.n
 
 
 def smooth_profile(sd: SecondDifferences, frame_step: float = 1.0, gammas: np.ndarray = COARSE) -> np.ndarray:
-    """Robust cost [G, F] of every candidate readout per centre frame (F frames over all runs
-    long enough to fit; F = 0 when none is)."""
+    """Robust cost [G, F] of every candidate readout per centre frame (F frames over all windows
+    long enough to fit, whatever their signal; F = 0 when none is)."""
     costs = [_run_costs(run, frame_step, gammas, _noise(run, frame_step)) for run in _runs(sd)]
     return np.concatenate(costs, 1) if costs else np.zeros((len(gammas), 0))
 
@@ -339,15 +347,17 @@ class SmoothEstimate:
 
 def estimate_smooth(sd: SecondDifferences, frame_step: int = 1) -> SmoothEstimate:
     """The readout from smooth motion (module docstring), or None with the interval (0, 1)."""
-    runs = _runs(sd)
     step = float(frame_step)
+    # Only windows whose acceleration stands clearly above the flow noise are fitted: a steady
+    # opening must not dilute a turning middle, and noise alone says nothing reliable
+    # (measured: a global-shutter zoom, ffmpeg's mandelbrot, then gave a confident 0.45).
+    runs, scales = [], []
+    for run in _runs(sd):
+        scale = _noise(run, step)
+        if float(np.median(np.abs(run.target))) >= MIN_SIGNAL * scale:
+            runs.append(run)
+            scales.append(scale)
     if not runs:
-        return SmoothEstimate(None, (0.0, 1.0), 0, np.zeros((0, 2)))
-    scales = [_noise(run, step) for run in runs]
-    # Acceleration that hardly stands above the flow noise says nothing reliable (measured: a
-    # global-shutter zoom, ffmpeg's mandelbrot, then gave a confident 0.45).
-    signal = float(np.median(np.abs(np.concatenate([run.target for run in runs]))))
-    if signal < MIN_SIGNAL * float(np.median(scales)):
         return SmoothEstimate(None, (0.0, 1.0), 0, np.zeros((0, 2)))
     costs = np.concatenate([_run_costs(run, step, COARSE, sc) for run, sc in zip(runs, scales)], 1)
     grid = COARSE
