@@ -13,29 +13,33 @@ better than the flow method (``auto_method``); else ``wobble``, the best without
 (docs/flow-method.md). Learned methods are trained for readout 1.0 and the first-scanline
 target, so ``auto`` with other values is ``wobble`` too.
 
-Shipped weights are looked up in ``$RSFIX_WEIGHTS_DIR`` (if set), then ``rsfix/assets/``
-(an installed package), then ``weights/`` of a source checkout; ``$RSFIX_WEIGHTS`` names the
-shipped SUNet file directly.
+Shipped weights and their metadata: :mod:`rsfix.methods.weights` (re-exported here).
 
 Nothing heavy is imported here: each builder imports its method when it runs.
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from rsfix.methods.weights import (  # noqa: F401  (re-exported: the registry is where users look)
+    HYBRID_MODEL,
+    HYBRID_WEIGHTS_NAME,
+    SUNET_WEIGHTS_NAME,
+    WEIGHTS_DIR_ENV,
+    WEIGHTS_ENV,
+    default_weights_path,
+    is_hybrid_file,
+    shipped_file,
+    weights_metadata,
+)
+
 if TYPE_CHECKING:
     from rsfix.methods.base import Corrector
 
-SUNET_WEIGHTS_NAME = "rsfix-sunet-synth.safetensors"
-HYBRID_WEIGHTS_NAME = "rsfix-hybrid.safetensors"
-WEIGHTS_ENV = "RSFIX_WEIGHTS"
-WEIGHTS_DIR_ENV = "RSFIX_WEIGHTS_DIR"
-HYBRID_MODEL = "rsfix-hybrid-unet"  # the ``model`` metadata of hybrid weights files
 AUTO = "auto"
 
 
@@ -86,35 +90,6 @@ class MethodInfo:
 
 
 # ----------------------------------------------------------------------------- weights
-
-
-def shipped_file(name: str) -> Path | None:
-    """A file shipped with rsfix (see the module docstring for where it is looked up), or None."""
-    root = Path(__file__).resolve().parents[1]  # the rsfix package
-    folders = [Path(d) for d in [os.environ.get(WEIGHTS_DIR_ENV)] if d] + [root / "assets", root.parent / "weights"]
-    return next((f / name for f in folders if (f / name).is_file()), None)
-
-
-def default_weights_path() -> Path | None:
-    """rsfix's shipped SUNet model: ``$RSFIX_WEIGHTS``, else :func:`shipped_file`, else None."""
-    env = os.environ.get(WEIGHTS_ENV)
-    return Path(env) if env else shipped_file(SUNET_WEIGHTS_NAME)
-
-
-def weights_metadata(path: Path) -> dict[str, str]:
-    """A safetensors file's metadata ({} for anything else, e.g. an official ``.pth``)."""
-    from safetensors import SafetensorError, safe_open
-
-    try:
-        with safe_open(str(path), framework="pt") as f:
-            return dict(f.metadata() or {})
-    except (SafetensorError, OSError):
-        return {}
-
-
-def is_hybrid_file(path: Path) -> bool:
-    """True for weights of the hybrid network (its metadata names the model)."""
-    return weights_metadata(path).get("model") == HYBRID_MODEL
 
 
 def _preferred(path: Path | None, method: str) -> bool:

@@ -16,7 +16,7 @@ from rsfix.methods.base import Correction
 from rsfix.methods.flow.corrector import FlowCorrector
 from rsfix.methods.flow.method import FlowMethodConfig, FlowParts, dis_for, run_flow_method
 from rsfix.methods.hybrid.model import HybridInputs, HybridNet, refine
-from rsfix.methods.registry import HYBRID_MODEL
+from rsfix.methods.weights import HYBRID_MODEL
 
 MODEL_NAME = HYBRID_MODEL  # the ``model`` metadata of its weights files
 # The hybrid networks were trained on the flow method as it was before the quality presets;

@@ -18,12 +18,12 @@ from rsfix.model.checkpoint import WeightsInfo, load_sunet
 
 def load_model(weights: str | Path | None = None, device: str | torch.device = "cpu") -> tuple[SUNet, WeightsInfo]:
     """Load SUNet from an official ``.pth`` or rsfix ``.safetensors`` (None: the shipped model,
-    :func:`rsfix.methods.registry.default_weights_path`).
+    :func:`rsfix.methods.weights.default_weights_path`).
 
     Raises FileNotFoundError when ``weights`` is None and no shipped model is found, and
     rsfix.model.checkpoint.CheckpointError for a bad file.
     """
-    from rsfix.methods.registry import WEIGHTS_ENV, default_weights_path
+    from rsfix.methods.weights import WEIGHTS_ENV, default_weights_path
 
     path = Path(weights) if weights is not None else default_weights_path()
     if path is None:
