@@ -257,3 +257,6 @@ def test_eval_readout_auto_resolves_each_pair_and_two_frames_fall_back_to_one(tm
     assert runs["auto"]["methods"]["flow"]["psnr"] != runs["0.5"]["methods"]["flow"]["psnr"]
     bad = runner.invoke(app, ["eval", "--synth-val", "2", "--readout", "auto"])
     assert bad.exit_code == 1 and "give --readout a number" in bad.stderr
+    for text, says in (("24ms", "auto or a fraction"), ("2", "in [0, 1]")):
+        bad = runner.invoke(app, ["eval", "--pairs", str(pairs), "-m", "flow", "--readout", text])
+        assert bad.exit_code == 1 and says in bad.stderr and "Traceback" not in bad.output, bad.output

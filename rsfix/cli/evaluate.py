@@ -127,15 +127,18 @@ def eval_command(
             raise UserError(f"{folder}: no such data folder")
     if csv is not None and not csv.parent.is_dir():
         raise UserError(f"{csv.parent}: no such folder for --csv")
-    auto_readout = readout.strip().lower() == "auto"
+    from rsfix.methods.readout import parse_readout
+
+    try:
+        spec = parse_readout(readout)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    auto_readout = not isinstance(spec, float) and spec.auto
+    if not isinstance(spec, float) and not auto_readout:
+        raise UserError("rsfix eval takes --readout auto or a fraction of the frame period (pairs have no frame rate)")
     if auto_readout and synth_val:
         raise UserError("--synth-val renders its pairs at a readout: give --readout a number")
-    try:
-        value = 1.0 if auto_readout else float(readout)
-    except ValueError:
-        raise UserError(f"--readout must be auto or a fraction of the frame period, got {readout!r}") from None
-    if not 0.0 <= value <= 1.0:
-        raise UserError(f"--readout must lie in [0, 1], got {value:g}")
+    value = spec if isinstance(spec, float) else 1.0
 
     from rsfix.evaluation.evaluate import (
         AutoReadoutMethod,
@@ -148,7 +151,7 @@ def eval_command(
         summarize_subsets,
         synth_val_samples,
     )
-    from rsfix.methods.registry import MethodError
+    from rsfix.methods.registry import METHODS, MethodError
 
     runners = [IdentityMethod()]
     for name in methods:
@@ -161,7 +164,7 @@ def eval_command(
             precision=precision.value,
         )
         try:
-            if auto_readout and name in ("flow", "wobble", "accel", "auto"):
+            if auto_readout and (name == "auto" or not METHODS[name].learned):
                 build_method(name, readout=1.0, **options)  # fail now, not on the first pair
                 runners.append(AutoReadoutMethod(name, _resolve_auto, **options))
             else:

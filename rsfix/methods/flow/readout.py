@@ -558,6 +558,8 @@ def estimate_readout(
 def estimate_from_observations(obs: BandObservations, frame_step: int = 1) -> ReadoutEstimate:
     """Steps 3-5 of the module docstring on band observations (:func:`band_observations`)."""
     est = _from_shake(obs, frame_step)
+    if est is None:  # no window shakes: smooth motion is all there is
+        return _from_smooth_motion(obs, frame_step, obs.delta.shape[0])
     if est.value is not None or est.n_pairs == 0:
         return est
     if not est.alternatives and est.interval[1] - est.interval[0] <= SHAKE_SETTLES:
@@ -568,7 +570,7 @@ def estimate_from_observations(obs: BandObservations, frame_step: int = 1) -> Re
     # Without aliases it must agree with what the shake fit left open.
     smooth = _from_smooth_motion(obs, frame_step, est.n_pairs)
     if smooth.value is None:
-        return smooth if est.reason == _NO_SHAKE else est
+        return est
     if est.alternatives:
         # The alias that smooth motion also fits (in its interval, near its value), if exactly
         # one: its value (a shake's precision), with smooth motion's interval (on turning pans
@@ -591,9 +593,9 @@ def estimate_from_observations(obs: BandObservations, frame_step: int = 1) -> Re
     return smooth if lo - 1e-9 <= smooth.value <= hi + 1e-9 else est
 
 
-def _from_shake(obs: BandObservations, frame_step: int) -> ReadoutEstimate:
-    """Steps 3-4: the shake fit; ``n_pairs`` 0 when too few pairs are usable at all."""
-    n_pairs = obs.delta.shape[0]
+def _from_shake(obs: BandObservations, frame_step: int) -> ReadoutEstimate | None:
+    """Steps 3-4: the shake fit; ``n_pairs`` 0 when too few pairs are usable at all, None when
+    no window shakes enough to fit."""
     parts = windows(obs)
     used = sum(sl.stop - sl.start for sl in parts)
     if used < MIN_PAIRS:
@@ -613,7 +615,7 @@ def _from_shake(obs: BandObservations, frame_step: int) -> ReadoutEstimate:
     if not parts:
         # No shake: smooth motion. Its first-difference row pattern follows the acceleration,
         # which parallax and lens geometry mimic; the second differences (step 5) cancel parallax.
-        return ReadoutEstimate(None, (0.0, 1.0), _NO_SHAKE, n_pairs=n_pairs)
+        return None
     step = float(frame_step)
     gammas = GAMMAS
     used = sum(sl.stop - sl.start for sl in parts)
@@ -660,9 +662,6 @@ def _from_shake(obs: BandObservations, frame_step: int) -> ReadoutEstimate:
     value = float(grid[best]) if lo <= best <= hi else float(grid[min(range(lo, hi + 1), key=lambda i: total[i])])
     reason = f"readout {value:.2f} (fits from {interval[0]:.2f} to {interval[1]:.2f})"
     return ReadoutEstimate(value, interval, reason, (), used, profile)
-
-
-_NO_SHAKE = "cannot tell: no shake to fit"
 
 
 def _from_smooth_motion(obs: BandObservations, frame_step: int, n_pairs: int) -> ReadoutEstimate:

@@ -68,8 +68,7 @@ from scipy import sparse
 from scipy.interpolate import BSpline
 
 CELL = 10  # grid points per cell side (40 work px; 5 answered 1 clip more of 12 held out, at 2.5x the time)
-MIN_POINTS = 12  # consistent, textured points a cell needs
-MIN_CELL_SHARE = 0.2  # cells with a smaller share of usable points are dropped
+MIN_CELL_SHARE = 0.2  # cells with a smaller share of consistent, textured points are dropped
 KNOT = 0.5  # frame periods between the rotation spline's knots
 ROUGHNESS = 1e-3  # penalty on the spline's third differences, relative to the data term
 ANCHOR = 0.3  # weight of the first differences in the fit (times their noise ratio), see the docstring
@@ -141,7 +140,7 @@ def frame_cells(
 
     ``to_next``: frame k -> k + 1, ``next_back``: k + 1 -> k (checks it); ``to_prev``: k -> k - 1,
     ``prev_back``: k - 1 -> k. ``textured``: [h, w] bool. Returns xy [C, 2], fwd [C, 2], back
-    [C, 2], second [C, 2], weight [C] of the cells with at least MIN_POINTS usable points.
+    [C, 2], second [C, 2], weight [C] of the cells with at least MIN_CELL_SHARE usable points.
     """
     h, w = to_next.shape[:2]
     ys = np.arange(grid_step // 2, h, grid_step)
@@ -158,7 +157,7 @@ def frame_cells(
 
     okc = cells(ok)
     n = okc.sum(1)
-    keep = (n >= MIN_POINTS) & (n >= MIN_CELL_SHARE * CELL * CELL)
+    keep = n >= max(1.0, MIN_CELL_SHARE * CELL * CELL)
     if not keep.any():
         z = np.zeros((0, 2))
         return z, z, z, z, np.zeros(0)
@@ -315,13 +314,6 @@ def _run_costs(run: _Run, step: float, gammas: np.ndarray, scale: float) -> np.n
     return np.stack(out)
 
 
-def smooth_profile(sd: SecondDifferences, frame_step: float = 1.0, gammas: np.ndarray = COARSE) -> np.ndarray:
-    """Robust cost [G, F] of every candidate readout per centre frame (F frames over all windows
-    long enough to fit, whatever their signal; F = 0 when none is)."""
-    costs = [_run_costs(run, frame_step, gammas, _noise(run, frame_step)) for run in _runs(sd)]
-    return np.concatenate(costs, 1) if costs else np.zeros((len(gammas), 0))
-
-
 def t_stats(costs: np.ndarray, best: int) -> np.ndarray:
     """Paired t statistic [G] of every candidate's cost against ``best`` (costs [G, F]), over
     blocks of BLOCK consecutive frames (neighbouring frames share flows)."""
@@ -391,4 +383,4 @@ def estimate_smooth(sd: SecondDifferences, frame_step: int = 1) -> SmoothEstimat
     return SmoothEstimate(value, interval if informative else (0.0, 1.0), costs.shape[1], profile)
 
 
-__all__ = ["SecondDifferences", "SmoothEstimate", "estimate_smooth", "frame_cells", "smooth_profile"]
+__all__ = ["SecondDifferences", "SmoothEstimate", "estimate_smooth", "frame_cells"]
