@@ -165,3 +165,95 @@ def test_second_differences_cancel_parallax() -> None:
     est = estimate_smooth(observations(turning=True))
     assert est.value is not None and abs(est.value - gamma) <= 0.03, est
     assert estimate_smooth(observations(turning=False)).value is None
+
+
+def _exact_tracks(gamma: float, turning: bool, bob: bool):
+    """Point tracks of a rotating and translating camera that obey the model's own timing (each
+    step's row times, the Jacobian at its midpoint; fixed-point iteration), plus 0.05 px of flow
+    noise: a new 32x24 grid every 8 frames, followed 16 steps. Parallax: a steady drift
+    (per-point inverse depth 0-3, larger than the readout's row pattern) and, with ``bob``, a
+    walking bob (vertical, 1 px per frame at the nearest points) whose parallax differs per point."""
+    from rsfix.methods.flow.smooth_readout import _jacobian
+    from rsfix.methods.flow.track_readout import Tracks
+
+    h, w, focal = 240, 320, 320.0
+    rng = np.random.default_rng(1)
+    ys, xs = np.meshgrid(np.arange(5.0, h, 10.0), np.arange(5.0, w, 10.0), indexing="ij")
+    seeds = np.stack([xs.ravel(), ys.ravel()], 1)
+
+    def theta(t: np.ndarray) -> np.ndarray:  # [n, 3] rad
+        if not turning:
+            return np.stack([0 * t, 0.03 * t, 0 * t], 1)
+        yaw = -0.04 * 6.0 * np.log(np.cosh((t - 16.0) / 6.0))  # slows, stops, turns back
+        return np.stack([0.004 * np.sin(2 * np.pi * t / 13.0), yaw, 0.0005 * np.sin(2 * np.pi * 0.3 * t)], 1)
+
+    def centre(t: np.ndarray) -> np.ndarray:  # [n, 2] camera path (sideways, vertical) in px at rho 1
+        bobbing = 1.0 / (2 * np.pi / 15.0) * np.sin(2 * np.pi * t / 15.0) if bob else 0 * t
+        return np.stack([0.6 * t, 0.1 * t + bobbing], 1)
+
+    track, frame, pos, flow = [], [], [], []
+    n_id = 0
+    for s in range(0, 32, 8):
+        p, rho = seeds.copy(), rng.uniform(0.0, 3.0, len(seeds))
+        ids = n_id + np.arange(len(p))
+        n_id += len(p)
+        for k in range(s, min(s + 16, 32)):
+            t = k + gamma * (p[:, 1] + 0.5) / h
+            d = np.zeros_like(p)
+            for _ in range(8):
+                t2 = k + 1 + gamma * (p[:, 1] + d[:, 1] + 0.5) / h
+                rot = np.einsum("mci,mi->mc", _jacobian(p + d / 2, h, w, focal), theta(t2) - theta(t))
+                d = rot + rho[:, None] * (centre(t2) - centre(t))
+            ok = (
+                (p[:, 0] + d[:, 0] > 0)
+                & (p[:, 0] + d[:, 0] < w - 1)
+                & (p[:, 1] + d[:, 1] > 0)
+                & (p[:, 1] + d[:, 1] < h - 1)
+            )
+            track.append(ids[ok])
+            frame.append(np.full(int(ok.sum()), k))
+            pos.append(p[ok])
+            flow.append(d[ok] + rng.normal(0.0, 0.05, d[ok].shape))
+            p, rho, ids = (p + d)[ok], rho[ok], ids[ok]
+    return Tracks(np.concatenate(track), np.concatenate(frame), np.concatenate(pos), np.concatenate(flow), h, w, focal)
+
+
+def test_point_tracks_read_a_turning_pan_through_parallax() -> None:
+    """The track model reads the readout through a parallax larger than its row pattern, and a
+    steady rotation over the same scene says nothing."""
+    from rsfix.methods.flow.track_readout import estimate_tracks
+
+    est = estimate_tracks(_exact_tracks(0.7, turning=True, bob=False))
+    assert est.value is not None and abs(est.value - 0.7) <= 0.05, est
+    assert est.interval[0] <= 0.7 <= est.interval[1]
+    assert estimate_tracks(_exact_tracks(0.7, turning=False, bob=False)).value is None
+
+
+def test_point_tracks_are_not_misled_by_a_walking_bob() -> None:
+    """A bob whose parallax differs per point misleads the model without a translation path (its
+    best fit is far off); with the path beside it, the answer's interval still holds the truth."""
+    from rsfix.methods.flow.smooth_readout import profile_interval
+    from rsfix.methods.flow.track_readout import _windows, estimate_tracks
+
+    tracks = _exact_tracks(0.7, turning=True, bob=True)
+    (window,) = _windows(tracks, 1.0)
+    window.reweight(0.6)
+    grid = np.round(np.arange(0.0, 1.0 + 1e-9, 0.1), 4)
+    best, lo, hi, _ = profile_interval(window.costs(grid))
+    assert abs(grid[best] - 0.7) > 0.1  # the model without the path alone
+    est = estimate_tracks(tracks)
+    assert est.interval[0] <= 0.7 <= est.interval[1], est
+    assert est.value is None or abs(est.value - 0.7) <= 0.1, est
+
+
+def test_point_tracks_follow_the_flows_of_a_turning_pan() -> None:
+    """Tracks built from the DIS flows of a rendered pan that slows and turns (planes at several
+    depths, readout 0.6) give its readout on their own."""
+    from rsfix.methods.flow.readout import band_observations
+    from rsfix.methods.flow.track_readout import estimate_tracks
+
+    obs = band_observations(turning_pan(0.6, accelerating=True))
+    assert obs.tracks is not None and len(np.unique(obs.tracks.track)) > 500
+    est = estimate_tracks(obs.tracks)
+    assert est.value is not None and abs(est.value - 0.6) <= 0.05, est
+    assert estimate_tracks(band_observations(turning_pan(0.6, accelerating=False)).tracks).value is None

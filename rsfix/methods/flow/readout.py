@@ -69,12 +69,14 @@ Algorithm (``estimate_readout``, ``estimate_from_observations``)
    inside what the shake fit left open; with aliases it picks the one alias inside its interval
    and within ``ALIAS_AGREES`` of its value (the value is that alias, the interval smooth
    motion's own: on smooth motion the aliases can be tremor's, not the readout's).
-   Smooth motion's first-difference trace, a row slope equal to gamma times the pair-to-pair
-   change of the increments, is not used for gamma: parallax and lens geometry tilt the rows
-   too (docs/flow-method.md).
+   Where the second differences cannot tell, points tracked along the same flows
+   (:mod:`rsfix.methods.flow.track_readout`) are fitted instead: their first differences carry
+   the row slope itself (gamma times the acceleration), with parallax taken up per track.
+   Their answer is approximate too.
 
 Cost: 32 frames of 640x480 take about 1 s for steps 1-2 on one core (AMD EPYC, 2 cores);
-steps 3-4 about 1.2 s per window of shake (30 pairs); step 5 about 1 s per 30 frames.
+steps 3-4 about 1.2 s per window of shake (30 pairs); step 5 about 1 s per 30 frames, and the
+point tracks, where they run, 2-7 s per window of 32 frames (at most 2 windows).
 """
 
 from __future__ import annotations
@@ -88,6 +90,7 @@ import numpy as np
 
 from rsfix.methods.flow.method import _dis_flow, make_dis
 from rsfix.methods.flow.smooth_readout import SecondDifferences, consistent, estimate_smooth, frame_cells, t_stats
+from rsfix.methods.flow.track_readout import TrackBuilder, Tracks, estimate_tracks
 
 WORK_WIDTH = 320  # columns the flows are computed on (frames are downscaled to it)
 DIS_PRESET = "medium"  # measured: half the band error of "fast" (row patterns 3 % vs 7 % too weak)
@@ -162,6 +165,8 @@ class BandObservations:
         focal: focal length used by the band fits, work pixels.
         second: per-cell second differences of the same flows, for smooth motion
             (:mod:`rsfix.methods.flow.smooth_readout`); None when not computed.
+        tracks: point tracks along the same flows, for smooth motion
+            (:mod:`rsfix.methods.flow.track_readout`); None when not computed.
     """
 
     delta: np.ndarray
@@ -171,6 +176,7 @@ class BandObservations:
     height: int
     focal: float
     second: SecondDifferences | None = None
+    tracks: Tracks | None = None
 
 
 def _work_frames(frames: Sequence[np.ndarray], width: int) -> list[np.ndarray]:
@@ -282,7 +288,10 @@ def grey_observations(segments: Sequence[Sequence[np.ndarray]], focal: float) ->
     dis = make_dis(DIS_PRESET)
     deltas, y_own, y_other, weight = [], [], [], []
     cells: list[tuple[int, int, tuple[np.ndarray, ...]]] = []  # (run, centre frame, frame_cells)
+    tracks = TrackBuilder(h, w, focal, FB_PX)
+    offset = 0  # track frames count across runs, with a gap of one between runs
     for n, grey in enumerate(segments):
+        tracks.cut()
         if n and deltas:
             deltas.append(np.zeros_like(deltas[-1]))
             y_own.append(y_own[-1])
@@ -296,12 +305,14 @@ def grey_observations(segments: Sequence[Sequence[np.ndarray]], focal: float) ->
             if prev is not None:  # frame k has both neighbours: its second differences
                 cells.append((n, k, frame_cells(fwd, back, prev[1], prev[0], textured, GRID_STEP, FB_PX)))
             prev = (fwd, back)
+            tracks.add(offset + k, fwd, back, textured)
             d, yc, vbar, wt = _band_rotations(fwd, back, focal, textured)
             # A row's capture time refers to its centre: work row y covers [y, y + 1) of H rows.
             deltas.append(d)
             y_own.append((yc + 0.5) / h)
             y_other.append((yc + vbar + 0.5) / h)
             weight.append(np.where(wt >= MIN_BAND_WEIGHT, wt, 0.0))
+        offset += len(grey) + 1
     if not deltas:
         raise ValueError("need at least one run of 2 frames")
     second = SecondDifferences.empty(h, w, focal)
@@ -316,7 +327,9 @@ def grey_observations(segments: Sequence[Sequence[np.ndarray]], focal: float) ->
             w,
             focal,
         )
-    return BandObservations(np.stack(deltas), np.stack(y_own), np.stack(y_other), np.stack(weight), h, focal, second)
+    return BandObservations(
+        np.stack(deltas), np.stack(y_own), np.stack(y_other), np.stack(weight), h, focal, second, tracks.tracks()
+    )
 
 
 # ----------------------------------------------------------------------------- trajectory fit
@@ -665,8 +678,15 @@ def _from_shake(obs: BandObservations, frame_step: int) -> ReadoutEstimate | Non
 
 
 def _from_smooth_motion(obs: BandObservations, frame_step: int, n_pairs: int) -> ReadoutEstimate:
-    """The estimate of :mod:`rsfix.methods.flow.smooth_readout`, worded for users."""
+    """The estimate from smooth motion, worded for users: second differences
+    (:mod:`rsfix.methods.flow.smooth_readout`) first, point tracks
+    (:mod:`rsfix.methods.flow.track_readout`) where they cannot tell."""
     smooth = estimate_smooth(obs.second, frame_step) if obs.second is not None else None
+    how = "how smooth motion changes"
+    if (smooth is None or smooth.value is None) and obs.tracks is not None:
+        # Second differences were right more often when they answered; tracks answer more often
+        # (docs/flow-method.md "From point tracks").
+        smooth, how = estimate_tracks(obs.tracks, frame_step), "points tracked through smooth motion"
     if smooth is None or smooth.value is None:
         return ReadoutEstimate(
             None,
@@ -678,8 +698,8 @@ def _from_smooth_motion(obs: BandObservations, frame_step: int, n_pairs: int) ->
         )
     lo, hi = smooth.interval
     reason = (
-        f"readout about {smooth.value:.2f}, approximate (fits from {lo:.2f} to {hi:.2f}; read from how "
-        f"smooth motion changes over {smooth.frames} frames, no shake)"
+        f"readout about {smooth.value:.2f}, approximate (fits from {lo:.2f} to {hi:.2f}; read from {how} "
+        f"over {smooth.frames} frames, no shake)"
     )
     return ReadoutEstimate(smooth.value, smooth.interval, reason, (), n_pairs, smooth.profile, approximate=True)
 

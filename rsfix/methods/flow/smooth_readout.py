@@ -183,9 +183,9 @@ def _masked_median(values: np.ndarray, ok: np.ndarray) -> np.ndarray:
     return 0.5 * (v[rows, lo[:, None], axes] + v[rows, hi[:, None], axes])
 
 
-def _bspline(t: np.ndarray, lo: float, hi: float) -> sparse.csr_matrix:
-    """Sparse cubic B-spline design [len(t), K] on [lo, hi], knots about every KNOT periods."""
-    n = max(1, int(math.ceil((hi - lo) / KNOT - 1e-9)))
+def _bspline(t: np.ndarray, lo: float, hi: float, knot: float = KNOT) -> sparse.csr_matrix:
+    """Sparse cubic B-spline design [len(t), K] on [lo, hi], knots about every ``knot`` periods."""
+    n = max(1, int(math.ceil((hi - lo) / knot - 1e-9)))
     step = (hi - lo) / n
     knots = lo + step * np.arange(-3, n + 4)
     return BSpline.design_matrix(np.clip(t, lo, hi), knots, 3, extrapolate=True).tocsr()
@@ -262,10 +262,10 @@ def _run(sd: SecondDifferences, sel: np.ndarray) -> _Run:
     )
 
 
-def _penalty(ncols: int) -> np.ndarray:
-    """[ncols, ncols]: third differences of each axis's spline coefficients (3 equal blocks)."""
-    d = np.diff(np.eye(ncols // 3), 3, 0)
-    return np.kron(np.eye(3), d.T @ d)
+def _penalty(ncols: int, axes: int = 3, order: int = 3) -> np.ndarray:
+    """[ncols, ncols]: ``order``-th differences of each axis's spline coefficients (``axes`` equal blocks)."""
+    d = np.diff(np.eye(ncols // axes), order, 0)
+    return np.kron(np.eye(axes), d.T @ d)
 
 
 def _irls(
@@ -361,26 +361,41 @@ def estimate_smooth(sd: SecondDifferences, frame_step: int = 1) -> SmoothEstimat
         costs = np.concatenate([costs, np.concatenate(extra, 1)])
         order = np.argsort(grid)
         grid, costs = grid[order], costs[order]
-    if costs.shape[1] < 2 * BLOCK:
+    best_i, lo, hi, t = profile_interval(costs)
+    if best_i < 0:
         return SmoothEstimate(None, (0.0, 1.0), costs.shape[1], np.zeros((0, 2)))
-    total = costs.sum(1)
-    best_i = int(np.argmin(total))
-    t = t_stats(costs, best_i)
+    return decide(grid, best_i, lo, hi, t, costs.shape[1])
+
+
+def profile_interval(costs: np.ndarray) -> tuple[int, int, int, np.ndarray]:
+    """(best, lo, hi, t) of candidate costs [G, F] (one row per readout, ascending): the best
+    candidate, the run of candidates around it that the paired test does not exclude, and the t
+    statistics [G]. best is -1 when there are too few frames for the test."""
+    if costs.shape[1] < 2 * BLOCK:
+        return -1, 0, len(costs) - 1, np.zeros(len(costs))
+    best = int(np.argmin(costs.sum(1)))
+    t = t_stats(costs, best)
     ok = t < T_CRIT
-    lo = hi = best_i
+    lo = hi = best
     while lo > 0 and ok[lo - 1]:
         lo -= 1
     while hi < len(ok) - 1 and ok[hi + 1]:
         hi += 1
+    return best, lo, hi, t
+
+
+def decide(grid: np.ndarray, best: int, lo: int, hi: int, t: np.ndarray, frames: int) -> SmoothEstimate:
+    """The estimate from a profile over readouts ``grid`` [G]: the best candidate's value when
+    its interval grid[lo]..grid[hi] is informative, else None with (0, 1)."""
     interval = (float(grid[lo]), float(grid[hi]))
     profile = np.stack([grid, t], 1)
     # A narrow interval is a value; so is a wide one that the footage bounds on both sides (it
     # rejects both 0 and 1.0, the fallback), whose best fit beats falling back to 1.0.
-    narrow = interval[1] - interval[0] <= MAX_WIDTH and not (lo == 0 and hi == len(ok) - 1)
-    bounded = lo > 0 and hi < len(ok) - 1
-    informative = narrow or bounded
-    value = round(float(grid[best_i]), 4) if informative else None
-    return SmoothEstimate(value, interval if informative else (0.0, 1.0), costs.shape[1], profile)
+    narrow = interval[1] - interval[0] <= MAX_WIDTH and not (lo == 0 and hi == len(grid) - 1)
+    bounded = lo > 0 and hi < len(grid) - 1
+    if not (narrow or bounded):
+        return SmoothEstimate(None, (0.0, 1.0), frames, profile)
+    return SmoothEstimate(round(float(grid[best]), 4), interval, frames, profile)
 
 
-__all__ = ["SecondDifferences", "SmoothEstimate", "estimate_smooth", "frame_cells"]
+__all__ = ["SecondDifferences", "SmoothEstimate", "decide", "estimate_smooth", "frame_cells", "profile_interval"]
