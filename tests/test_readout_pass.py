@@ -124,6 +124,22 @@ def _shaky_frames(gamma: float, n: int = 30) -> list[np.ndarray]:
     return render_rs_frames(9, cfg, n, Motion(omega=PAN, velocity=(0.0, 0.0, 0.0), **SHAKE))
 
 
+def test_a_global_shutter_zoom_and_scroll_cannot_tell(tmp_path) -> None:
+    """ffmpeg's mandelbrot zoom with a horizontal scroll is global-shutter footage whose motion no
+    camera rotation makes: the point tracks alone read 0.50 (0.10-0.60) on it, so they are only
+    asked where the second differences show an acceleration, and the file says "cannot tell"."""
+    import imageio_ffmpeg
+
+    from rsfix.pipeline.readout_pass import estimate_file_readout
+
+    clip = tmp_path / "zoom.mp4"
+    lavfi = ["-f", "lavfi", "-i", "mandelbrot=size=640x480:rate=30", "-vf", "scroll=horizontal=0.004"]
+    codec = ["-frames:v", "64", "-c:v", "libx264", "-crf", "18", "-pix_fmt", "yuv420p", str(clip)]
+    subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-v", "error", "-y", *lavfi, *codec], check=True)
+    est = estimate_file_readout(clip).estimate
+    assert est.value is None, est
+
+
 def test_saved_profile_is_used_only_for_its_camera_mode_and_readout_beats_it(tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("RSFIX_CONFIG_DIR", str(tmp_path / "cfg"))
     runner = CliRunner()

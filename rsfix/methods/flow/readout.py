@@ -69,7 +69,8 @@ Algorithm (``estimate_readout``, ``estimate_from_observations``)
    inside what the shake fit left open; with aliases it picks the one alias inside its interval
    and within ``ALIAS_AGREES`` of its value (the value is that alias, the interval smooth
    motion's own: on smooth motion the aliases can be tremor's, not the readout's).
-   Where the second differences cannot tell, points tracked along the same flows
+   Where the second differences cannot tell although they show an acceleration (a window
+   passed their signal gate), points tracked along the same flows
    (:mod:`rsfix.methods.flow.track_readout`) are fitted instead: their first differences carry
    the row slope itself (gamma times the acceleration), with parallax taken up per track.
    Their answer is approximate too.
@@ -683,9 +684,12 @@ def _from_smooth_motion(obs: BandObservations, frame_step: int, n_pairs: int) ->
     (:mod:`rsfix.methods.flow.track_readout`) where they cannot tell."""
     smooth = estimate_smooth(obs.second, frame_step) if obs.second is not None else None
     how = "how smooth motion changes"
-    if (smooth is None or smooth.value is None) and obs.tracks is not None:
+    if smooth is not None and smooth.value is None and smooth.frames > 0 and obs.tracks is not None:
         # Second differences were right more often when they answered; tracks answer more often
-        # (docs/flow-method.md "From point tracks").
+        # (docs/flow-method.md "From point tracks"). Only where the second differences show an
+        # acceleration above their noise (frames > 0: a window passed their signal gate): where
+        # they show none, the tracks' signal is something the rotation cannot be (measured:
+        # 0.35, 0.20-0.60, on the global-shutter mandelbrot zoom of the cost benchmark).
         smooth, how = estimate_tracks(obs.tracks, frame_step), "points tracked through smooth motion"
     if smooth is None or smooth.value is None:
         return ReadoutEstimate(

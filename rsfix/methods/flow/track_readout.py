@@ -5,7 +5,8 @@ back of one frame). This module follows points along the flows instead and fits 
 differences, which carry about ten times the signal (the readout's row pattern itself, gamma
 times the acceleration, rather than its change from frame to frame), at the price of having to
 model parallax. :mod:`rsfix.methods.flow.readout` asks it where the second differences cannot
-tell. Timing as in :mod:`rsfix.methods.flow.timing`: row y of frame k (H rows) is read at
+tell although they show an acceleration (ungated, it read a global-shutter zoom as 0.35).
+Timing as in :mod:`rsfix.methods.flow.timing`: row y of frame k (H rows) is read at
 ``t = k + gamma * y / H`` frame periods.
 
 The model
