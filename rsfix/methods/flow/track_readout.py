@@ -259,8 +259,8 @@ class _Window:
         tr_blk = np.trace(blk, axis1=1, axis2=2)[:, None, None] / q
         inv = np.linalg.inv(blk + (1e-8 * tr_blk + 1e-12) * np.eye(q))
         # The per-track terms eliminated (Schur complement): with L_j L_j^T = inv_j per track,
-        # u = L^T [Z^T W X] is a small dense matrix and u^T u a BLAS product (sparse products of
-        # the same were 10x slower).
+        # u = L^T [Z^T W X] is a small dense matrix and u^T u a BLAS product (with sparse products
+        # instead, the whole solve took 2.4x as long).
         chol = np.linalg.cholesky(inv)
         zx = (wz.T @ x).toarray().reshape(self.n_tracks, q, -1)
         zy = (wz.T @ y).reshape(self.n_tracks, q)
