@@ -73,7 +73,9 @@ Algorithm (``estimate_readout``, ``estimate_from_observations``)
    passed their signal gate), points tracked along the same flows
    (:mod:`rsfix.methods.flow.track_readout`) are fitted instead: their first differences carry
    the row slope itself (gamma times the acceleration), with parallax taken up per track.
-   Their answer is approximate too.
+   Their answer is approximate too. With aliases that no smooth value picks, a tracks' value
+   more than ``ALIAS_AGREES`` from every alias, with an interval bounded on both sides, is the
+   answer (the aliases were tremor's).
 
 Cost: 32 frames of 640x480 take about 1 s for steps 1-2 on one core (AMD EPYC, 2 cores);
 steps 3-4 about 1.2 s per window of shake (30 pairs); step 5 about 1 s per 30 frames, and the
@@ -573,7 +575,7 @@ def estimate_from_observations(obs: BandObservations, frame_step: int = 1) -> Re
     """Steps 3-5 of the module docstring on band observations (:func:`band_observations`)."""
     est = _from_shake(obs, frame_step)
     if est is None:  # no window shakes: smooth motion is all there is
-        return _from_smooth_motion(obs, frame_step, obs.delta.shape[0])
+        return _from_smooth_motion(obs, frame_step, obs.delta.shape[0])[0]
     if est.value is not None or est.n_pairs == 0:
         return est
     if not est.alternatives and est.interval[1] - est.interval[0] <= SHAKE_SETTLES:
@@ -582,7 +584,7 @@ def estimate_from_observations(obs: BandObservations, frame_step: int = 1) -> Re
     # The shake fit cannot tell (no shake, too little, or aliases): the smooth-motion estimate
     # where it is informative. With aliases it picks the one its interval holds (below).
     # Without aliases it must agree with what the shake fit left open.
-    smooth = _from_smooth_motion(obs, frame_step, est.n_pairs)
+    smooth, tracked = _from_smooth_motion(obs, frame_step, est.n_pairs)
     if smooth.value is None:
         return est
     if est.alternatives:
@@ -596,7 +598,12 @@ def estimate_from_observations(obs: BandObservations, frame_step: int = 1) -> Re
         near = abs(np.asarray(est.alternatives) - smooth.value) <= ALIAS_AGREES
         inside = [a for a, n in zip(est.alternatives, near) if n and lo - 1e-9 <= a <= hi + 1e-9]
         if len(inside) != 1:
-            return est
+            # Point tracks that agree with no alias and bound their interval on both sides: the
+            # aliases are tremor's (a pan at 0.72 with aliases 0.04 / 0.24 read 0.725). Tracks
+            # never run on vibration too fast for their spline (their signal gate), the case
+            # where second differences were wrong here (docs/flow-method.md).
+            far = bool(np.all(abs(np.asarray(est.alternatives) - smooth.value) > ALIAS_AGREES))
+            return smooth if tracked and far and lo > 0 and hi < 1 else est
         aliases = ", ".join(f"{a:.2f}" for a in est.alternatives)
         reason = (
             f"readout about {inside[0]:.2f}, approximate: of the readouts a one-frequency shake fits ({aliases}), "
@@ -678,10 +685,11 @@ def _from_shake(obs: BandObservations, frame_step: int) -> ReadoutEstimate | Non
     return ReadoutEstimate(value, interval, reason, (), used, profile)
 
 
-def _from_smooth_motion(obs: BandObservations, frame_step: int, n_pairs: int) -> ReadoutEstimate:
+def _from_smooth_motion(obs: BandObservations, frame_step: int, n_pairs: int) -> tuple[ReadoutEstimate, bool]:
     """The estimate from smooth motion, worded for users: second differences
     (:mod:`rsfix.methods.flow.smooth_readout`) first, point tracks
-    (:mod:`rsfix.methods.flow.track_readout`) where they cannot tell."""
+    (:mod:`rsfix.methods.flow.track_readout`) where they cannot tell; and whether the tracks
+    gave it."""
     smooth = estimate_smooth(obs.second, frame_step) if obs.second is not None else None
     how = "how smooth motion changes"
     if smooth is not None and smooth.value is None and smooth.frames > 0 and obs.tracks is not None:
@@ -691,6 +699,7 @@ def _from_smooth_motion(obs: BandObservations, frame_step: int, n_pairs: int) ->
         # they show none, the tracks' signal is something the rotation cannot be (measured:
         # 0.35, 0.20-0.60, on the global-shutter mandelbrot zoom of the cost benchmark).
         smooth, how = estimate_tracks(obs.tracks, frame_step), "points tracked through smooth motion"
+    tracked = how.startswith("points")
     if smooth is None or smooth.value is None:
         return ReadoutEstimate(
             None,
@@ -699,13 +708,14 @@ def _from_smooth_motion(obs: BandObservations, frame_step: int, n_pairs: int) ->
             "does not change); film a pan that starts, slows and stops, or handheld motion",
             n_pairs=n_pairs,
             profile=smooth.profile if smooth is not None else np.zeros((0, 2)),
-        )
+        ), tracked
     lo, hi = smooth.interval
     reason = (
         f"readout about {smooth.value:.2f}, approximate (fits from {lo:.2f} to {hi:.2f}; read from {how} "
         f"over {smooth.frames} frames, no shake)"
     )
-    return ReadoutEstimate(smooth.value, smooth.interval, reason, (), n_pairs, smooth.profile, approximate=True)
+    est = ReadoutEstimate(smooth.value, smooth.interval, reason, (), n_pairs, smooth.profile, approximate=True)
+    return est, tracked
 
 
 def _runs(ok: np.ndarray) -> list[tuple[int, int]]:
