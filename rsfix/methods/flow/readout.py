@@ -92,7 +92,14 @@ import cv2
 import numpy as np
 
 from rsfix.methods.flow.method import _dis_flow, make_dis
-from rsfix.methods.flow.smooth_readout import SecondDifferences, consistent, estimate_smooth, frame_cells, t_stats
+from rsfix.methods.flow.smooth_readout import (
+    SecondDifferences,
+    _jacobian,
+    consistent,
+    estimate_smooth,
+    frame_cells,
+    t_stats,
+)
 from rsfix.methods.flow.track_readout import TrackBuilder, Tracks, estimate_tracks
 
 WORK_WIDTH = 320  # columns the flows are computed on (frames are downscaled to it)
@@ -141,8 +148,8 @@ class ReadoutEstimate:
             (aliases of a single-frequency shake); the value prefers the largest.
         n_pairs: frame pairs used.
         profile: [G, 2] float64 (candidate gamma, t statistic against the best) for diagnostics.
-        approximate: the value comes from smooth motion (:mod:`rsfix.methods.flow.smooth_readout`),
-            with a wider interval than a shake gives (up to its MAX_WIDTH).
+        approximate: the value comes from smooth motion (:mod:`rsfix.methods.flow.smooth_readout`
+            or :mod:`rsfix.methods.flow.track_readout`), with a wider interval than a shake gives.
     """
 
     value: float | None
@@ -248,11 +255,9 @@ def _band_rotations(
     ok = consistent(f, back, xx, yy, FB_PX)
     if textured is not None:
         ok &= textured[ys][:, xs]
-    xn, yn = (xx - (w - 1) / 2.0) / focal, (yy - (h - 1) / 2.0) / focal
     shape = (nb, BAND_ROWS * len(xs))
-    ju = (np.stack([xn * yn, -(1 + xn * xn), yn], -1) * focal).reshape(*shape, 3)
-    jv = (np.stack([1 + yn * yn, -xn * yn, -xn], -1) * focal).reshape(*shape, 3)
-    jac = np.concatenate([ju, jv], 1).astype(np.float64)  # [B, 2N, 3]
+    j = _jacobian(np.stack([xx.ravel(), yy.ravel()], 1), h, w, focal)  # [points, 2, 3]
+    jac = np.concatenate([j[:, 0].reshape(*shape, 3), j[:, 1].reshape(*shape, 3)], 1).astype(np.float64)  # [B, 2N, 3]
     obs = np.concatenate([f[..., 0].reshape(shape), f[..., 1].reshape(shape)], 1).astype(np.float64)
     valid = np.concatenate([ok.reshape(shape)] * 2, 1).astype(np.float64)
     obs = np.where(valid > 0, obs, 0.0)
@@ -591,9 +596,9 @@ def estimate_from_observations(obs: BandObservations, frame_step: int = 1) -> Re
         # The alias that smooth motion also fits (in its interval, near its value), if exactly
         # one: its value (a shake's precision), with smooth motion's interval (on turning pans
         # the aliases can be tremor's, so the interval stays the honest, wide one). A
-        # vibration's second differences can mislead the smooth fit, so it only ever chooses
+        # vibration's second differences can mislead the smooth fit, so they only ever choose
         # among the aliases (measured: 1.0 (0.90-1.00) on a drone clip at 0.85 whose aliases
-        # were 0.54 and 0.81; docs/flow-method.md).
+        # were 0.54 and 0.81; docs/flow-method.md); only point tracks may override them (below).
         lo, hi = smooth.interval
         near = abs(np.asarray(est.alternatives) - smooth.value) <= ALIAS_AGREES
         inside = [a for a, n in zip(est.alternatives, near) if n and lo - 1e-9 <= a <= hi + 1e-9]
@@ -634,8 +639,7 @@ def _from_shake(obs: BandObservations, frame_step: int) -> ReadoutEstimate | Non
     kept = sorted((sh, sl.start, sl) for sl, sh in zip(parts, shake) if sh >= bar)[::-1][:MAX_FIT_WINDOWS]
     parts = sorted((sl for _, _, sl in kept), key=lambda sl: sl.start)
     if not parts:
-        # No shake: smooth motion. Its first-difference row pattern follows the acceleration,
-        # which parallax and lens geometry mimic; the second differences (step 5) cancel parallax.
+        # No shake: smooth motion, read by step 5 (the caller).
         return None
     step = float(frame_step)
     gammas = GAMMAS
@@ -691,15 +695,14 @@ def _from_smooth_motion(obs: BandObservations, frame_step: int, n_pairs: int) ->
     (:mod:`rsfix.methods.flow.track_readout`) where they cannot tell; and whether the tracks
     gave it."""
     smooth = estimate_smooth(obs.second, frame_step) if obs.second is not None else None
-    how = "how smooth motion changes"
+    how, tracked = "how smooth motion changes", False
     if smooth is not None and smooth.value is None and smooth.frames > 0 and obs.tracks is not None:
         # Second differences were right more often when they answered; tracks answer more often
         # (docs/flow-method.md "From point tracks"). Only where the second differences show an
         # acceleration above their noise (frames > 0: a window passed their signal gate): where
         # they show none, the tracks' signal is something the rotation cannot be (measured:
         # 0.35, 0.20-0.60, on the global-shutter mandelbrot zoom of the cost benchmark).
-        smooth, how = estimate_tracks(obs.tracks, frame_step), "points tracked through smooth motion"
-    tracked = how.startswith("points")
+        smooth, how, tracked = estimate_tracks(obs.tracks, frame_step), "points tracked through smooth motion", True
     if smooth is None or smooth.value is None:
         return ReadoutEstimate(
             None,
