@@ -245,6 +245,56 @@ def test_wobble_model_leaves_steady_motion_to_constant_velocity(rotation_pairs: 
         assert np.array_equal(plain.image, wobble.image)
 
 
+def test_vibration_schedule_fits_every_shaking_pair_and_backs_off_on_steady_footage() -> None:
+    """Pairs without vibration leave out the next 1, 2, 4, then MAX_SKIP pairs; a pair with
+    vibration brings back a fit on every pair, so vibration that starts mid-clip is taken up
+    within MAX_SKIP pairs."""
+    from rsfix.methods.flow.wobble import MAX_SKIP, VibrationSchedule
+
+    s = VibrationSchedule()
+    fitted = []
+    for _ in range(40):  # steady footage: every fit finds nothing
+        fitted.append(s.take())
+        if fitted[-1]:
+            s.record(False)
+    gaps = np.diff(np.flatnonzero(fitted)) - 1
+    assert list(gaps[:4]) == [1, 2, 4, MAX_SKIP] and set(gaps[4:]) == {MAX_SKIP}
+    waited = 0
+    while not s.take():  # the shake starts: it is fitted within MAX_SKIP pairs...
+        waited += 1
+    assert waited <= MAX_SKIP
+    s.record(True)
+    for _ in range(10):  # ...and then on every pair while it lasts
+        assert s.take()
+        s.record(True)
+
+
+def test_wobble_video_corrects_every_shaking_frame_like_its_pairs() -> None:
+    """Through the streaming pipeline, a clip that shakes throughout is corrected with the
+    vibration model on every frame: each output equals the two-frame wobble result of its pair,
+    and beats constant velocity."""
+    from rsfix.data.synth import Motion, render_sequence
+    from rsfix.pipeline.stream import correct_frames
+
+    motion = Motion(
+        omega=(0.02, -0.03, 0.01),
+        velocity=(0.0, 0.0, 0.0),
+        jitter_amp=float(np.deg2rad(0.5)),
+        jitter_freq=2.4,
+        jitter_phase=(0.3, 1.9, 4.0),
+    )
+    clip = render_sequence(11, SynthConfig(width=320, height=240, scene="plane", textures="train"), 5, motion)
+    frames = [_u8(f) for f in clip["rs"]]
+    cfg = FlowMethodConfig.quality("balanced", motion="wobble")
+    out = [c.image for c in correct_frames(frames, FlowCorrector(cfg))]
+    for k in range(1, len(frames)):
+        pair = run_flow_method(frames[k - 1], frames[k], cfg, want_flow=False).image
+        assert np.array_equal(out[k], pair), k
+        plain = correct_pair_flow(frames[k - 1], frames[k]).image
+        gs = clip["gs_f"][k]
+        assert _psnr(gs, out[k] / 255.0) > _psnr(gs, plain / 255.0) + 3.0, k
+
+
 @pytest.mark.parametrize(
     ("size", "cfg"),
     [

@@ -8,6 +8,11 @@ flows of a pair are computed once: consecutive windows share a pair, as do a vid
 and 1 (both come from the pair (0, 1)) for every flow method, and the corrector keeps the
 flows of the last ``FLOW_CACHE`` pairs, keyed by the frame objects it is given (and a sample
 of their pixels, so that a buffer refilled in place is not mistaken for the frame it held).
+
+``wobble`` fits its vibration model on the pairs a :class:`rsfix.methods.flow.wobble.VibrationSchedule`
+picks: every pair while it finds vibration, about one in nine where it finds none (the others
+get constant velocity, which a fit that finds nothing gives them too); a video starts anew at
+its first frame.
 """
 
 from __future__ import annotations
@@ -27,10 +32,12 @@ from rsfix.methods.flow.method import (
     correct_pair_flow,
     dis_for,
     estimate_flows,
+    motion_extra,
     quality_name,
     run_flow_method,
 )
 from rsfix.methods.flow.timing import target_time
+from rsfix.methods.flow.wobble import VibrationSchedule
 
 FLOW_CACHE = 2  # pairs whose flows are kept (a three-frame window holds two)
 FINGERPRINT = 16  # pixels sampled per side to tell a frame's content from an in-place refill
@@ -60,6 +67,7 @@ class FlowCorrector:
         # (id a, id b) -> (a, b, their fingerprints, flows): the frames are kept with their flows,
         # so their ids cannot be reused by other arrays while cached.
         self._flows: OrderedDict[tuple[int, int], tuple[np.ndarray, np.ndarray, bytes, PairFlows]] = OrderedDict()
+        self._schedule = VibrationSchedule()
 
     def describe(self) -> dict[str, object]:
         out: dict[str, object] = {
@@ -71,6 +79,8 @@ class FlowCorrector:
         }
         if self.lookahead:
             out["window"] = "previous, current and next frame; the first and last frames use the two-frame path"
+        if self.cfg.motion == "wobble":
+            out["vibration_fit"] = "every pair while vibration is found; else about one pair in nine"
         return out
 
     def correct_batch(
@@ -94,6 +104,7 @@ class FlowCorrector:
     def correct_first(self, first: np.ndarray, second: np.ndarray, want_flow: bool = False) -> Correction:
         """The GS frame at the target scanline of ``first`` (a video's frame 0), from the pair (first, second)."""
         cfg = dataclasses.replace(self.cfg, target_frame=0, motion="constant" if self.lookahead else self.cfg.motion)
+        self._schedule = VibrationSchedule()  # a new video
         return self._correct(first, second, None, want_flow, cfg)
 
     def _pair_flows(self, a: np.ndarray, b: np.ndarray) -> PairFlows:
@@ -129,6 +140,13 @@ class FlowCorrector:
             _check_frames(cur, nxt)
             tau = target_time(cfg.target, cfg.readout, cfg.target_frame)
             extra = window_extra(before, self._pair_flows(cur, nxt), cfg.readout, tau, cfg.consistency_px)
+        elif cfg.motion == "wobble":
+            if self._schedule.take():
+                tau = target_time(cfg.target, cfg.readout, cfg.target_frame)
+                extra = motion_extra(cfg, *before.full(), before.grey, cfg.readout, tau)
+                self._schedule.record(extra is not None)
+            if extra is None:  # no vibration found, or this pair not fitted: constant velocity
+                cfg = dataclasses.replace(cfg, motion="constant")
         r = run_flow_method(prev, cur, cfg, self._dis, want_flow=want_flow, flows=before, extra=extra)
         return Correction(image=r.image, flow_prev=r.flow_prev, flow_cur=r.flow_cur)
 

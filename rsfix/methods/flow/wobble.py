@@ -76,6 +76,7 @@ FB_PX = 1.0  # forward-backward error (pixels) above which a flow point is not f
 ACCEPT_RATIO = 0.5
 FLOW_REJECT = 0.8  # step 1 already rejects a vibration that leaves more than this share of the flow cost
 ACCEPT_GAIN = 2e-5  # per fitted point and frame, in Huber cost units
+MAX_SKIP = 8  # pairs of a video left to constant velocity at most between two fits (VibrationSchedule)
 
 _DT = torch.float32
 
@@ -96,6 +97,38 @@ class WobbleFit:
     freq: float
     focal: float
     photo_cost: tuple[float, float] = (math.nan, math.nan)
+
+
+@dataclass
+class VibrationSchedule:
+    """Which pairs of a video the vibration fit runs on (the fit is ~4x the rest of a pair's cost).
+
+    Every pair while the fit finds vibration. After a pair without, the next 1, then 2, 4 and at
+    most ``MAX_SKIP`` pairs are not fitted: they get constant velocity, which is what a fit that
+    finds no vibration gives them too. Footage without vibration is therefore fitted on about
+    one pair in ``MAX_SKIP + 1`` (its output is the same), and vibration that starts mid-clip
+    is taken up within ``MAX_SKIP`` pairs (0.27 s at 30 fps). Two-frame inputs are always fitted.
+
+    Attributes:
+        skip: pairs still to leave out before the next fit.
+        backoff: the last gap left out, in pairs (0 after a pair with vibration); the next
+            pair without vibration doubles it, up to ``MAX_SKIP``.
+    """
+
+    skip: int = 0
+    backoff: int = 0
+
+    def take(self) -> bool:
+        """Whether the next pair is fitted (and count it)."""
+        if self.skip > 0:
+            self.skip -= 1
+            return False
+        return True
+
+    def record(self, found: bool) -> None:
+        """The outcome of a fit: vibration found (fit every pair) or not (leave the next gap out)."""
+        self.backoff = 0 if found else min(MAX_SKIP, max(1, 2 * self.backoff))
+        self.skip = self.backoff
 
 
 class _Camera:

@@ -1,0 +1,126 @@
+"""What ``--readout auto`` is worth in the output: PSNR of whole realistic clips corrected with the
+estimated readout against the same method told the truth (rsfix issue #18, "within 0.5 dB").
+
+Clips come from :func:`rsfix.data.trajectories.render_clip` (realistic scenes with parallax,
+capture degradations, validation textures; kinds ``walk``, ``pan_turn``, ``car``, ``drone``) at
+a readout drawn from 0.45-0.95 per clip. The readout is estimated from the clip's frames with
+:func:`rsfix.methods.flow.readout.estimate_readout` (what a pipe or an image folder gets; a
+file of at most 144 frames gets the same frames at the same work size) and resolved as the
+correction resolves it: the value, else the largest alias, else 1.0. Every output frame is
+scored against the simulator's global-shutter frame at its first scanline (PSNR over the
+recoverable-pixel mask), through the streaming pipeline. Columns:
+
+- ``as is``: the RS frame itself;
+- ``default``: ``rsfix correct`` as a user runs it (``--method auto``, readout auto);
+- ``flow 1.0``: ``--method flow --readout 1.0`` (what "cannot tell" falls back to);
+- ``flow auto``: ``--method flow`` with the estimate;
+- ``flow told``: ``--method flow`` told the true readout.
+
+Run (one core per process is enough; the clips are rendered first):
+    PYTHONPATH=. python benchmarks/readout_psnr.py                    # 2 clips per kind, 32 frames, 640x480
+    PYTHONPATH=. python benchmarks/readout_psnr.py --clips 1 --kinds pan_turn --seed 9000
+
+Prints one line per clip (truth, estimate, the readout used, PSNR per column) and a table per
+kind plus the mean over all clips.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import cpu_model  # noqa: E402
+
+from rsfix.data.trajectories import render_clip  # noqa: E402
+from rsfix.evaluation.metrics import psnr  # noqa: E402
+from rsfix.methods.flow.readout import ReadoutEstimate, estimate_readout  # noqa: E402
+from rsfix.methods.registry import build_corrector  # noqa: E402
+from rsfix.pipeline.stream import correct_frames  # noqa: E402
+
+COLUMNS = ("as is", "default", "flow 1.0", "flow auto", "flow told")
+
+
+def _u8(x: np.ndarray) -> np.ndarray:
+    return np.clip(np.rint(np.asarray(x) * 255.0), 0, 255).astype(np.uint8)
+
+
+def resolved(est: ReadoutEstimate) -> float:
+    """The readout the correction uses for an estimate: its value, else its largest alias, else 1.0."""
+    if est.value is not None:
+        return float(est.value)
+    return float(max(est.alternatives)) if est.alternatives else 1.0
+
+
+def mean_psnr(out: list[np.ndarray], truth: list[np.ndarray], masks: list[np.ndarray]) -> float:
+    """Mean PSNR (dB) of uint8 RGB frames against the truth over each frame's mask."""
+    return float(
+        np.mean(
+            [psnr(o.astype(np.float32) / 255.0, g.astype(np.float32) / 255.0, m) for o, g, m in zip(out, truth, masks)]
+        )
+    )
+
+
+def corrected(frames: list[np.ndarray], method: str, readout: float) -> list[np.ndarray]:
+    return [c.image for c in correct_frames(frames, build_corrector(method, readout=readout))]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--clips", type=int, default=2, help="clips per kind")
+    ap.add_argument("--kinds", nargs="+", default=["walk", "pan_turn", "car", "drone"])
+    ap.add_argument("--frames", type=int, default=32)
+    ap.add_argument("--width", type=int, default=640)
+    ap.add_argument("--height", type=int, default=480)
+    ap.add_argument("--seed", type=int, default=8000, help="first clip seed (kind k, clip i: seed + 10 i + k)")
+    args = ap.parse_args()
+    print(f"{cpu_model()}; {args.frames} frames of {args.width}x{args.height} per clip")
+    rows: dict[str, list[dict[str, float]]] = {}
+    for k, kind in enumerate(args.kinds):
+        for i in range(args.clips):
+            seed = args.seed + 10 * i + k
+            gamma = float(np.round(np.random.default_rng(seed).uniform(0.45, 0.95), 3))
+            clip = render_clip(
+                seed, kind, args.frames, width=args.width, height=args.height, gamma=gamma, textures="val"
+            )
+            frames, truth, masks = [_u8(x) for x in clip["rs"]], [_u8(x) for x in clip["gs_f"]], list(clip["mask"])
+            est = estimate_readout(frames)
+            used = resolved(est)
+            row = {
+                "truth": gamma,
+                "used": used,
+                "as is": mean_psnr(frames, truth, masks),
+                "default": mean_psnr(corrected(frames, "auto", used), truth, masks),
+                "flow 1.0": mean_psnr(corrected(frames, "flow", 1.0), truth, masks),
+                "flow auto": mean_psnr(corrected(frames, "flow", used), truth, masks),
+                "flow told": mean_psnr(corrected(frames, "flow", gamma), truth, masks),
+            }
+            rows.setdefault(kind, []).append(row)
+            print(
+                f"{kind:9s} seed {seed} readout {gamma:.2f} estimate {est.value} {est.interval} "
+                f"{est.alternatives}{' approximate' if est.approximate else ''} -> {used:.3f}  "
+                + "  ".join(f"{c} {row[c]:.2f}" for c in COLUMNS),
+                flush=True,
+            )
+    print("\n| kind | clips | within 0.05 | " + " | ".join(COLUMNS) + " | flow auto - told |")
+    print("|---|---|---|" + "---|" * (len(COLUMNS) + 1))
+    everything = [r for v in rows.values() for r in v]
+    for kind, v in [*rows.items(), ("all", everything)]:
+        ok = sum(abs(r["used"] - r["truth"]) <= 0.05 for r in v)
+        mean = {c: np.mean([r[c] for r in v]) for c in COLUMNS}
+        cells = [
+            kind,
+            len(v),
+            ok,
+            *(f"{mean[c]:.2f}" for c in COLUMNS),
+            f"{mean['flow auto'] - mean['flow told']:+.2f}",
+        ]
+        print("| " + " | ".join(str(c) for c in cells) + " |")
+
+
+if __name__ == "__main__":
+    main()
