@@ -13,8 +13,12 @@ Run (nothing else running; the CPU is printed with the table):
     PYTHONPATH=. python benchmarks/video_motion.py                        # 2 clips per kind, 20 frames, 640x480
     PYTHONPATH=. python benchmarks/video_motion.py --clips 1 --kinds pan_turn --methods flow accel
 
-Prints one line per clip and a table per kind: mean PSNR per method, accel - flow, and frames/s
-with its ratio to ``flow``.
+Prints one line per clip and a table per kind and method: mean PSNR and its difference to
+``flow``, the residual (px RMS of the per-row displacement error against the simulator's exact
+undistortion flow, :func:`rsfix.evaluation.metrics.row_residual`), the temporal change of that
+per-row curve from frame to frame (:func:`rsfix.evaluation.metrics.temporal_change`; issue #19
+asks for at most 1.1x ``flow``'s), and frames/s with its ratio to ``flow``. The residual comes
+from a second, untimed run that returns the undistortion flows.
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import cpu_model  # noqa: E402
 
 from rsfix.data.trajectories import render_clip  # noqa: E402
-from rsfix.evaluation.metrics import psnr  # noqa: E402
+from rsfix.evaluation.metrics import psnr, residual_rms, row_residual, temporal_change  # noqa: E402
 from rsfix.methods.registry import build_corrector  # noqa: E402
 from rsfix.pipeline.stream import correct_frames  # noqa: E402
 
@@ -40,14 +44,26 @@ def _u8(x: np.ndarray) -> np.ndarray:
     return np.clip(np.rint(np.asarray(x) * 255.0), 0, 255).astype(np.uint8)
 
 
-def score_clip(frames: list[np.ndarray], truth: list[np.ndarray], masks: list[np.ndarray], method: str, gamma: float):
-    """(mean PSNR over the clip's frames, frames/s of the correction) of one method."""
-    corrector = build_corrector(method, readout=gamma)
+def score_clip(clip: dict, method: str, gamma: float) -> dict[str, float]:
+    """One method on one clip (``render_clip(..., flows=True)``): mean PSNR over the frames,
+    frames/s of the correction, and from a second run with the undistortion flows (not timed)
+    the residual (px RMS of the per-row displacement error, mean over frames 1..N-1) and the
+    temporal change of the per-row residual curve (px, frame to frame)."""
+    frames, truth, masks = [_u8(x) for x in clip["rs"]], [_u8(x) for x in clip["gs_f"]], list(clip["mask"])
     t = time.perf_counter()
-    out = [c.image for c in correct_frames(frames, corrector)]
+    out = [c.image for c in correct_frames(frames, build_corrector(method, readout=gamma))]
     seconds = time.perf_counter() - t
     scores = [psnr(o.astype(np.float32) / 255.0, g.astype(np.float32) / 255.0, m) for o, g, m in zip(out, truth, masks)]
-    return float(np.mean(scores)), len(frames) / seconds
+    # Frame k's flow_cur maps RS frame k to the GS frame at its first scanline: the truth's flow[k, 1].
+    with_flows = list(correct_frames(frames, build_corrector(method, readout=gamma), want_flow=True))
+    curves = [row_residual(c.flow_cur, clip["flow"][k, 1], clip["flow_valid"][k, 1]) for k, c in enumerate(with_flows)]
+    curves = curves[1:]  # frame 0 is made from the pair (0, 1) with its target in the earlier frame
+    return {
+        "psnr": float(np.mean(scores)),
+        "fps": len(frames) / seconds,
+        "residual": float(np.nanmean([residual_rms(c) for c in curves])),
+        "change": temporal_change(curves),
+    }
 
 
 def main() -> None:
@@ -66,23 +82,38 @@ def main() -> None:
         for i in range(args.clips):
             seed = args.seed + 10 * i + k
             gamma = float(np.round(np.random.default_rng(seed).uniform(0.45, 0.95), 3))
-            clip = render_clip(seed, kind, args.frames, width=args.width, height=args.height, gamma=gamma)
-            frames, truth = [_u8(x) for x in clip["rs"]], [_u8(x) for x in clip["gs_f"]]
-            row = {m: score_clip(frames, truth, list(clip["mask"]), m, gamma) for m in args.methods}
+            clip = render_clip(seed, kind, args.frames, width=args.width, height=args.height, gamma=gamma, flows=True)
+            row = {m: score_clip(clip, m, gamma) for m in args.methods}
             for m, r in row.items():
                 table.setdefault(kind, {}).setdefault(m, []).append(r)
             print(
                 f"{kind:9s} seed {seed} readout {gamma:.2f}  "
-                + "  ".join(f"{m} {p:.2f} dB {f:.2f} fps" for m, (p, f) in row.items()),
+                + "  ".join(
+                    f"{m} {r['psnr']:.2f} dB {r['residual']:.2f} px (change {r['change']:.3f}) {r['fps']:.2f} fps"
+                    for m, r in row.items()
+                ),
                 flush=True,
             )
-    print("\nkind       " + "".join(f"{m:>16s}" for m in args.methods) + "   accel-flow   fps ratio to flow")
+    print("\n| kind | method | PSNR dB | - flow | residual px | temporal change px | vs flow | frames/s | vs flow |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for kind, rows in table.items():
-        mean = {m: np.mean([p for p, _ in r]) for m, r in rows.items()}
-        fps = {m: np.mean([f for _, f in r]) for m, r in rows.items()}
-        gain = f"{mean['accel'] - mean['flow']:+10.2f}" if "accel" in mean and "flow" in mean else " " * 10
-        ratio = "  ".join(f"{m} {fps[m] / fps['flow']:.2f}x" for m in fps if "flow" in fps and m != "flow")
-        print(f"{kind:10s} " + "".join(f"{mean[m]:10.2f} dB {fps[m]:3.1f}" for m in rows) + f"   {gain}   {ratio}")
+        mean = {
+            m: {q: float(np.mean([r[q] for r in v])) for q in ("psnr", "fps", "residual", "change")}
+            for m, v in rows.items()
+        }
+        base = mean.get("flow")
+        for m, v in mean.items():
+            rel = (
+                [
+                    f"{v['psnr'] - base['psnr']:+.2f}",
+                    f"{v['change'] / base['change']:.2f}x",
+                    f"{v['fps'] / base['fps']:.2f}x",
+                ]
+                if base
+                else ["", "", ""]
+            )
+            cells = [kind, m, f"{v['psnr']:.2f}", rel[0], f"{v['residual']:.2f}", f"{v['change']:.3f}", rel[1]]
+            print("| " + " | ".join([*cells, f"{v['fps']:.2f}", rel[2]]) + " |")
 
 
 if __name__ == "__main__":

@@ -12,7 +12,18 @@ import torch.nn.functional as F
 from typer.testing import CliRunner
 
 from rsfix.evaluation.evaluate import IdentityMethod, build_method, evaluate, summarize
-from rsfix.evaluation.metrics import C1, C2, paper_window, psnr, ssim, ssim_paper, ssim_paper_map
+from rsfix.evaluation.metrics import (
+    C1,
+    C2,
+    paper_window,
+    psnr,
+    residual_rms,
+    row_residual,
+    ssim,
+    ssim_paper,
+    ssim_paper_map,
+    temporal_change,
+)
 
 
 def test_psnr_unmasked_and_masked_like_crm() -> None:
@@ -25,6 +36,29 @@ def test_psnr_unmasked_and_masked_like_crm() -> None:
     assert psnr(pred, gt, mask) == pytest.approx(20.0)
     assert psnr(pred, gt) == pytest.approx(10 * np.log10(1 / ((0.01 + 0.09) / 2)))
     assert psnr(gt, gt) == float("inf")
+
+
+def test_row_residual_is_the_per_row_model_error_and_ignores_outliers_and_invalid_pixels() -> None:
+    """A per-row shear error (what a wrong readout leaves) shows as that shear; a few wild pixels
+    per row (occlusion edges) and invalid pixels do not move it; the temporal change of two
+    frames is the mean size of the difference of their curves."""
+    h, w = 6, 10
+    truth = np.random.default_rng(0).normal(size=(h, w, 2))
+    shear = np.stack([0.5 * np.arange(h), np.zeros(h)], 1)  # x error 0, 0.5, ..., 2.5 px by row
+    flow = truth + shear[:, None, :]
+    flow[:, :2] += 40.0  # two wild pixels per row
+    valid = np.ones((h, w), bool)
+    valid[:, -3:] = False
+    flow[:, -3:] = -1e3  # invalid: never counted
+    valid[2] = False  # a row without valid pixels
+    curve = row_residual(flow, truth, valid)
+    assert np.allclose(np.delete(curve, 2, 0), np.delete(shear, 2, 0))
+    assert np.isnan(curve[2]).all()
+    assert residual_rms(curve) == pytest.approx(np.sqrt(np.mean(np.delete(shear[:, 0], 2) ** 2)))
+    later = curve + np.array([0.3, 0.4])  # the whole curve moved by 0.5 px
+    assert temporal_change([curve, later, later]) == pytest.approx(0.25)  # 0.5, then 0
+    with pytest.raises(ValueError):
+        row_residual(flow[..., :1], truth, valid)
 
 
 def _luminance(a: float, b: float) -> float:

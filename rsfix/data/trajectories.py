@@ -160,16 +160,18 @@ def render_clip(
     fps: float = 30.0,
     textures: str = "train",
     truth: bool = True,
+    flows: bool = False,
 ) -> dict[str, Any]:
     """A whole clip of ``kind``: :func:`rsfix.data.synth.render_sequence`'s dict (``rs`` degraded,
-    ``gs_f``/``gs_m`` per frame, ``meta`` with ``trajectory`` = kind) or, with ``truth=False``,
-    only ``{"rs": [N, H, W, 3] uint8 RGB, "meta": {...}}`` (about 3x faster)."""
+    ``gs_f``/``gs_m`` per frame, ``meta`` with ``trajectory`` = kind; with ``flows`` also the
+    exact undistortion flows ``flow``/``flow_valid``) or, with ``truth=False``, only
+    ``{"rs": [N, H, W, 3] uint8 RGB, "meta": {...}}`` (about 3x faster)."""
     cfg = clip_config(kind, width, height, gamma, textures)
     motion = clip_motion(seed, kind, n_frames, fps)
     if not truth:
         frames = render_rs_frames(seed, cfg, n_frames, motion)
         return {"rs": np.stack(frames), "meta": {"seed": int(seed), "gamma": gamma, "trajectory": kind}}
-    out = render_sequence(seed, cfg, n_frames, motion)
+    out = render_sequence(seed, cfg, n_frames, motion, flows=flows)
     out["meta"]["trajectory"] = kind
     return out
 

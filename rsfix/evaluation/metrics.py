@@ -11,6 +11,16 @@ All functions take HxWx3 float RGB arrays in [0, 1] (float64 internally).
   with sigma 1.5 whose centre sits at 5.5 (not 5), zero padding, C1 = 0.01^2, C2 = 0.03^2,
   computed per RGB channel and averaged over the whole map (borders included). Needed only
   to compare with published figures.
+
+Geometry, for video (HxWx2 float undistortion flows in pixels, x then y: RS pixel p goes to
+p + flow(p) in the global-shutter frame, as :class:`rsfix.methods.base.Correction` returns them
+and :func:`rsfix.data.synth.render_sequence` gives their truth):
+
+- :func:`row_residual`: per row, the median displacement error (x, y) over the valid pixels:
+  the rolling-shutter model's error, row by row, without the local flow noise;
+- :func:`residual_rms`: px RMS of that curve over the rows;
+- :func:`temporal_change`: mean absolute change (px) of the curve from one frame to the next,
+  how much a video's remaining error wobbles in time.
 """
 
 from __future__ import annotations
@@ -92,3 +102,30 @@ def ssim_paper_map(pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
 def ssim_paper(pred: np.ndarray, gt: np.ndarray) -> float:
     """Mean of :func:`ssim_paper_map` (paper-compatible SSIM)."""
     return float(ssim_paper_map(pred, gt).mean())
+
+
+def row_residual(flow: np.ndarray, truth: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """[H, 2] float64 per-row median of ``flow - truth`` (HxWx2, pixels) over the HxW bool
+    ``valid`` pixels; NaN for rows with no valid pixel."""
+    if flow.shape != truth.shape or flow.ndim != 3 or flow.shape[2] != 2 or valid.shape != flow.shape[:2]:
+        raise ValueError(f"need HxWx2 flows and an HxW mask, got {flow.shape}, {truth.shape} and {valid.shape}")
+    err = np.where(valid[..., None], np.asarray(flow, np.float64) - np.asarray(truth, np.float64), np.nan)
+    out = np.full((flow.shape[0], 2), np.nan)
+    rows = valid.any(axis=1)
+    out[rows] = np.nanmedian(err[rows], axis=1)
+    return out
+
+
+def residual_rms(curve: np.ndarray) -> float:
+    """px RMS over the rows of an [H, 2] :func:`row_residual` curve (rows without data skipped)."""
+    sq = np.sum(np.asarray(curve, np.float64) ** 2, axis=1)
+    return float(np.sqrt(np.nanmean(sq))) if np.isfinite(sq).any() else float("nan")
+
+
+def temporal_change(curves: list[np.ndarray]) -> float:
+    """Mean over consecutive frames and rows of |curve_k - curve_{k-1}| (px; [H, 2] curves of
+    :func:`row_residual`); NaN with fewer than two curves."""
+    steps = [np.linalg.norm(b - a, axis=1) for a, b in zip(curves[:-1], curves[1:])]
+    steps = [s[np.isfinite(s)] for s in steps]
+    values = np.concatenate(steps) if steps else np.zeros(0)
+    return float(values.mean()) if values.size else float("nan")
