@@ -295,6 +295,21 @@ def test_wobble_video_corrects_every_shaking_frame_like_its_pairs() -> None:
         assert _psnr(gs, out[k] / 255.0) > _psnr(gs, plain / 255.0) + 3.0, k
 
 
+def test_wobble_fits_every_independent_pair(rotation_pairs: list[dict]) -> None:
+    """Pairs that do not continue each other (``rsfix eval`` scores a set of independent pairs
+    with one corrector) are each fitted: a shaking pair after steady ones still gets its jello
+    removed, exactly as on its own."""
+    cfg = FlowMethodConfig.quality("balanced", motion="wobble")
+    corrector = FlowCorrector(cfg)
+    for pair in rotation_pairs:  # steady: the fit finds nothing (a video would then skip pairs)
+        corrector.correct_batch([_u8(pair["rs"][0])], [_u8(pair["rs"][1])])
+    d = _vibrating_pair(11, 2.4)
+    prev, cur = _u8(d["rs"][0]), _u8(d["rs"][1])
+    out = corrector.correct_batch([prev], [cur])[0].image
+    assert np.array_equal(out, run_flow_method(prev, cur, cfg, want_flow=False).image)
+    assert _psnr(d["gs_f"], out / 255.0) > _psnr(d["gs_f"], correct_pair_flow(prev, cur).image / 255.0) + 3.0
+
+
 @pytest.mark.parametrize(
     ("size", "cfg"),
     [

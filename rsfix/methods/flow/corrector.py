@@ -10,9 +10,10 @@ flows of the last ``FLOW_CACHE`` pairs, keyed by the frame objects it is given (
 of their pixels, so that a buffer refilled in place is not mistaken for the frame it held).
 
 ``wobble`` fits its vibration model on the pairs a :class:`rsfix.methods.flow.wobble.VibrationSchedule`
-picks: every pair while it finds vibration, about one in nine where it finds none (the others
-get constant velocity, which a fit that finds nothing gives them too); a video starts anew at
-its first frame.
+picks along a video: every pair while it finds vibration, about one in nine where it finds
+none (the others get constant velocity, which a fit that finds nothing gives them too). A pair
+that does not continue the last one (its earlier frame is not the last pair's later frame: a
+new video, or the independent pairs of an evaluation) starts the schedule anew and is fitted.
 """
 
 from __future__ import annotations
@@ -68,6 +69,10 @@ class FlowCorrector:
         # so their ids cannot be reused by other arrays while cached.
         self._flows: OrderedDict[tuple[int, int], tuple[np.ndarray, np.ndarray, bytes, PairFlows]] = OrderedDict()
         self._schedule = VibrationSchedule()
+        # The current frame of the last wobble pair, and its fingerprint: a pair whose earlier frame
+        # is that frame continues the video; any other pair (a new video, independent pairs as
+        # `rsfix eval` gives them) starts the schedule anew, so it is fitted.
+        self._last: tuple[np.ndarray, bytes] | None = None
 
     def describe(self) -> dict[str, object]:
         out: dict[str, object] = {
@@ -104,7 +109,6 @@ class FlowCorrector:
     def correct_first(self, first: np.ndarray, second: np.ndarray, want_flow: bool = False) -> Correction:
         """The GS frame at the target scanline of ``first`` (a video's frame 0), from the pair (first, second)."""
         cfg = dataclasses.replace(self.cfg, target_frame=0, motion="constant" if self.lookahead else self.cfg.motion)
-        self._schedule = VibrationSchedule()  # a new video
         return self._correct(first, second, None, want_flow, cfg)
 
     def _pair_flows(self, a: np.ndarray, b: np.ndarray) -> PairFlows:
@@ -141,6 +145,9 @@ class FlowCorrector:
             tau = target_time(cfg.target, cfg.readout, cfg.target_frame)
             extra = window_extra(before, self._pair_flows(cur, nxt), cfg.readout, tau, cfg.consistency_px)
         elif cfg.motion == "wobble":
+            if self._last is None or self._last[0] is not prev or self._last[1] != _fingerprint(prev):
+                self._schedule = VibrationSchedule()
+            self._last = (cur, _fingerprint(cur))
             if self._schedule.take():
                 tau = target_time(cfg.target, cfg.readout, cfg.target_frame)
                 extra = motion_extra(cfg, *before.full(), before.grey, cfg.readout, tau)
