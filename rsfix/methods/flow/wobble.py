@@ -76,6 +76,7 @@ FB_PX = 1.0  # forward-backward error (pixels) above which a flow point is not f
 ACCEPT_RATIO = 0.5
 FLOW_REJECT = 0.8  # step 1 already rejects a vibration that leaves more than this share of the flow cost
 ACCEPT_GAIN = 2e-5  # per fitted point and frame, in Huber cost units
+COARSE_STRIDE = 3  # every this-th fitted point enters the coarse frequency scan
 MAX_SKIP = 8  # pairs of a video left to constant velocity at most between two fits (VibrationSchedule)
 
 _DT = torch.float32
@@ -330,15 +331,25 @@ def _flow_fit(
     r0, _, lins = _flow_step(cam, data, theta0, 1.0)
     weight0, cost0 = _huber(r0, HUBER_PX)
 
-    def scan_costs(freqs: np.ndarray) -> np.ndarray:
-        """Cost of the best linearised vibration fit at each frequency [F], all at once.
+    def scan_costs(freqs: np.ndarray, stride: int = 1) -> np.ndarray:
+        """Cost of the best linearised vibration fit at each frequency [F], all at once, on
+        every ``stride``-th point of each frame.
 
         The sensitivities do not depend on w, so every frequency is one small weighted
         least-squares problem around the smooth fit.
         """
         w = torch.from_numpy(2 * math.pi * freqs).to(_DT)[:, None]  # [F, 1]
-        jac = torch.cat([lin.jacobian(w).reshape(len(freqs), -1, 12) for lin in lins], 1)  # [F, M, 12]
-        r, weight = r0, weight0.expand(len(freqs), -1)
+        parts, res, wts, start = [], [], [], 0
+        for lin in lins:
+            n = len(lin.landed)
+            pick = slice(None, None, stride)
+            sub = _Linearised(lin.landed[pick], lin.s_own[pick], lin.s_other[pick], lin.t_own[pick], lin.t_other[pick])
+            parts.append(sub.jacobian(w).reshape(len(freqs), -1, 12))
+            res.append(r0[start : start + 2 * n].reshape(n, 2)[pick].reshape(-1))
+            wts.append(weight0[start : start + 2 * n].reshape(n, 2)[pick].reshape(-1))
+            start += 2 * n
+        jac = torch.cat(parts, 1)  # [F, M, 12]
+        r, weight = torch.cat(res), torch.cat(wts).expand(len(freqs), -1)
         reg = torch.diag(ridge.double()) + 1e-9 * torch.eye(12, dtype=torch.float64)
         jac_t = jac.transpose(1, 2)
         for _ in range(2):  # IRLS; products in float32, the 12x12 solves in float64
@@ -348,7 +359,9 @@ def _flow_fit(
         return (cost + 0.5 * RIDGE * (delta[:, 6:] ** 2).sum(1)).numpy()
 
     coarse = _observable(np.arange(FREQ_RANGE[0], FREQ_RANGE[1] + 1e-9, FREQ_STEP))
-    best = float(coarse[int(np.argmin(scan_costs(coarse)))])
+    # The coarse scan only picks where to look: a third of the points (~60 % of the fit's time
+    # went into this scan); the fine scan around the pick uses them all.
+    best = float(coarse[int(np.argmin(scan_costs(coarse, COARSE_STRIDE)))])
     fine = _observable(np.linspace(best - FREQ_STEP, best + FREQ_STEP, 11))
     costs = scan_costs(fine)
     best = float(fine[int(np.argmin(costs))])
