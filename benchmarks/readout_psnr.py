@@ -34,19 +34,14 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import cpu_model  # noqa: E402
+from _common import add_clip_arguments, clip_plan, cpu_model, mean_psnr, to_u8  # noqa: E402
 
 from rsfix.data.trajectories import render_clip  # noqa: E402
-from rsfix.evaluation.metrics import psnr  # noqa: E402
 from rsfix.methods.flow.readout import ReadoutEstimate, estimate_readout  # noqa: E402
 from rsfix.methods.registry import build_corrector  # noqa: E402
 from rsfix.pipeline.stream import correct_frames  # noqa: E402
 
 COLUMNS = ("as is", "default", "flow 1.0", "flow auto", "flow told")
-
-
-def _u8(x: np.ndarray) -> np.ndarray:
-    return np.clip(np.rint(np.asarray(x) * 255.0), 0, 255).astype(np.uint8)
 
 
 def resolved(est: ReadoutEstimate) -> float:
@@ -56,56 +51,37 @@ def resolved(est: ReadoutEstimate) -> float:
     return float(max(est.alternatives)) if est.alternatives else 1.0
 
 
-def mean_psnr(out: list[np.ndarray], truth: list[np.ndarray], masks: list[np.ndarray]) -> float:
-    """Mean PSNR (dB) of uint8 RGB frames against the truth over each frame's mask."""
-    return float(
-        np.mean(
-            [psnr(o.astype(np.float32) / 255.0, g.astype(np.float32) / 255.0, m) for o, g, m in zip(out, truth, masks)]
-        )
-    )
-
-
 def corrected(frames: list[np.ndarray], method: str, readout: float) -> list[np.ndarray]:
     return [c.image for c in correct_frames(frames, build_corrector(method, readout=readout))]
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--clips", type=int, default=2, help="clips per kind")
-    ap.add_argument("--kinds", nargs="+", default=["walk", "pan_turn", "car", "drone"])
-    ap.add_argument("--frames", type=int, default=32)
-    ap.add_argument("--width", type=int, default=640)
-    ap.add_argument("--height", type=int, default=480)
-    ap.add_argument("--seed", type=int, default=8000, help="first clip seed (kind k, clip i: seed + 10 i + k)")
+    add_clip_arguments(ap, frames=32, seed=8000)
     args = ap.parse_args()
     print(f"{cpu_model()}; {args.frames} frames of {args.width}x{args.height} per clip")
     rows: dict[str, list[dict[str, float]]] = {}
-    for k, kind in enumerate(args.kinds):
-        for i in range(args.clips):
-            seed = args.seed + 10 * i + k
-            gamma = float(np.round(np.random.default_rng(seed).uniform(0.45, 0.95), 3))
-            clip = render_clip(
-                seed, kind, args.frames, width=args.width, height=args.height, gamma=gamma, textures="val"
-            )
-            frames, truth, masks = [_u8(x) for x in clip["rs"]], [_u8(x) for x in clip["gs_f"]], list(clip["mask"])
-            est = estimate_readout(frames)
-            used = resolved(est)
-            row = {
-                "truth": gamma,
-                "used": used,
-                "as is": mean_psnr(frames, truth, masks),
-                "default": mean_psnr(corrected(frames, "auto", used), truth, masks),
-                "flow 1.0": mean_psnr(corrected(frames, "flow", 1.0), truth, masks),
-                "flow auto": mean_psnr(corrected(frames, "flow", used), truth, masks),
-                "flow told": mean_psnr(corrected(frames, "flow", gamma), truth, masks),
-            }
-            rows.setdefault(kind, []).append(row)
-            print(
-                f"{kind:9s} seed {seed} readout {gamma:.2f} estimate {est.value} {est.interval} "
-                f"{est.alternatives}{' approximate' if est.approximate else ''} -> {used:.3f}  "
-                + "  ".join(f"{c} {row[c]:.2f}" for c in COLUMNS),
-                flush=True,
-            )
+    for kind, seed, gamma in clip_plan(args):
+        clip = render_clip(seed, kind, args.frames, width=args.width, height=args.height, gamma=gamma, textures="val")
+        frames, truth, masks = [to_u8(x) for x in clip["rs"]], [to_u8(x) for x in clip["gs_f"]], list(clip["mask"])
+        est = estimate_readout(frames)
+        used = resolved(est)
+        row = {
+            "truth": gamma,
+            "used": used,
+            "as is": mean_psnr(frames, truth, masks),
+            "default": mean_psnr(corrected(frames, "auto", used), truth, masks),
+            "flow 1.0": mean_psnr(corrected(frames, "flow", 1.0), truth, masks),
+            "flow auto": mean_psnr(corrected(frames, "flow", used), truth, masks),
+            "flow told": mean_psnr(corrected(frames, "flow", gamma), truth, masks),
+        }
+        rows.setdefault(kind, []).append(row)
+        print(
+            f"{kind:9s} seed {seed} readout {gamma:.2f} estimate {est.value} {est.interval} "
+            f"{est.alternatives}{' approximate' if est.approximate else ''} -> {used:.3f}  "
+            + "  ".join(f"{c} {row[c]:.2f}" for c in COLUMNS),
+            flush=True,
+        )
     print("\n| kind | clips | within 0.05 | " + " | ".join(COLUMNS) + " | flow auto - told |")
     print("|---|---|---|" + "---|" * (len(COLUMNS) + 1))
     everything = [r for v in rows.values() for r in v]

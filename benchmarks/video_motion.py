@@ -32,16 +32,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import cpu_model  # noqa: E402
+from _common import add_clip_arguments, clip_plan, cpu_model, mean_psnr, to_u8  # noqa: E402
 
 from rsfix.data.trajectories import render_clip  # noqa: E402
-from rsfix.evaluation.metrics import psnr, residual_rms, row_residual, temporal_change  # noqa: E402
+from rsfix.evaluation.metrics import residual_rms, row_residual, temporal_change  # noqa: E402
 from rsfix.methods.registry import build_corrector  # noqa: E402
 from rsfix.pipeline.stream import correct_frames  # noqa: E402
-
-
-def _u8(x: np.ndarray) -> np.ndarray:
-    return np.clip(np.rint(np.asarray(x) * 255.0), 0, 255).astype(np.uint8)
 
 
 def score_clip(clip: dict, method: str, gamma: float) -> dict[str, float]:
@@ -49,17 +45,16 @@ def score_clip(clip: dict, method: str, gamma: float) -> dict[str, float]:
     frames/s of the correction, and from a second run with the undistortion flows (not timed)
     the residual (px RMS of the per-row displacement error, mean over frames 1..N-1) and the
     temporal change of the per-row residual curve (px, frame to frame)."""
-    frames, truth, masks = [_u8(x) for x in clip["rs"]], [_u8(x) for x in clip["gs_f"]], list(clip["mask"])
+    frames, truth, masks = [to_u8(x) for x in clip["rs"]], [to_u8(x) for x in clip["gs_f"]], list(clip["mask"])
     t = time.perf_counter()
     out = [c.image for c in correct_frames(frames, build_corrector(method, readout=gamma))]
     seconds = time.perf_counter() - t
-    scores = [psnr(o.astype(np.float32) / 255.0, g.astype(np.float32) / 255.0, m) for o, g, m in zip(out, truth, masks)]
     # Frame k's flow_cur maps RS frame k to the GS frame at its first scanline: the truth's flow[k, 1].
     with_flows = list(correct_frames(frames, build_corrector(method, readout=gamma), want_flow=True))
     curves = [row_residual(c.flow_cur, clip["flow"][k, 1], clip["flow_valid"][k, 1]) for k, c in enumerate(with_flows)]
     curves = curves[1:]  # frame 0 is made from the pair (0, 1) with its target in the earlier frame
     return {
-        "psnr": float(np.mean(scores)),
+        "psnr": mean_psnr(out, truth, masks),
         "fps": len(frames) / seconds,
         "residual": float(np.nanmean([residual_rms(c) for c in curves])),
         "change": temporal_change(curves),
@@ -68,32 +63,24 @@ def score_clip(clip: dict, method: str, gamma: float) -> dict[str, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--clips", type=int, default=2, help="clips per kind")
-    ap.add_argument("--kinds", nargs="+", default=["walk", "pan_turn", "car", "drone"])
+    add_clip_arguments(ap, frames=20, seed=3000)
     ap.add_argument("--methods", nargs="+", default=["flow", "wobble", "accel"])
-    ap.add_argument("--frames", type=int, default=20)
-    ap.add_argument("--width", type=int, default=640)
-    ap.add_argument("--height", type=int, default=480)
-    ap.add_argument("--seed", type=int, default=3000, help="first clip seed (kind k, clip i: seed + 10 i + k)")
     args = ap.parse_args()
     print(f"{cpu_model()}; {args.frames} frames of {args.width}x{args.height} per clip")
-    table: dict[str, dict[str, list[tuple[float, float]]]] = {}
-    for k, kind in enumerate(args.kinds):
-        for i in range(args.clips):
-            seed = args.seed + 10 * i + k
-            gamma = float(np.round(np.random.default_rng(seed).uniform(0.45, 0.95), 3))
-            clip = render_clip(seed, kind, args.frames, width=args.width, height=args.height, gamma=gamma, flows=True)
-            row = {m: score_clip(clip, m, gamma) for m in args.methods}
-            for m, r in row.items():
-                table.setdefault(kind, {}).setdefault(m, []).append(r)
-            print(
-                f"{kind:9s} seed {seed} readout {gamma:.2f}  "
-                + "  ".join(
-                    f"{m} {r['psnr']:.2f} dB {r['residual']:.2f} px (change {r['change']:.3f}) {r['fps']:.2f} fps"
-                    for m, r in row.items()
-                ),
-                flush=True,
-            )
+    table: dict[str, dict[str, list[dict[str, float]]]] = {}
+    for kind, seed, gamma in clip_plan(args):
+        clip = render_clip(seed, kind, args.frames, width=args.width, height=args.height, gamma=gamma, flows=True)
+        row = {m: score_clip(clip, m, gamma) for m in args.methods}
+        for m, r in row.items():
+            table.setdefault(kind, {}).setdefault(m, []).append(r)
+        print(
+            f"{kind:9s} seed {seed} readout {gamma:.2f}  "
+            + "  ".join(
+                f"{m} {r['psnr']:.2f} dB {r['residual']:.2f} px (change {r['change']:.3f}) {r['fps']:.2f} fps"
+                for m, r in row.items()
+            ),
+            flush=True,
+        )
     print("\n| kind | method | PSNR dB | - flow | residual px | temporal change px | vs flow | frames/s | vs flow |")
     print("|---|---|---|---|---|---|---|---|---|")
     for kind, rows in table.items():
