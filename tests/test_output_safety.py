@@ -241,3 +241,42 @@ def test_the_overwrite_hint_works_and_options_that_would_be_ignored_are_refused(
     r = invoke("correct", str(clip), "-o", str(tmp_path / "o.mp4"), "--fps", "25", *FLOW)
     assert r.exit_code == 2 and "image-folder" in r.stderr and r.stderr.count("\n") == 1
     assert not (tmp_path / "o.mp4").exists()
+
+
+def _signal_after(real, signum: int):
+    """``real`` wrapped so that ``signum`` arrives the moment it returns: the window between a
+    temporary file's creation and its owner recording it, where CI once left a file behind."""
+
+    def call(*args, **kwargs):
+        result = real(*args, **kwargs)
+        os.kill(os.getpid(), signum)
+        return result
+
+    return call
+
+
+@pytest.mark.parametrize("signame,code", [("SIGINT", 130), ("SIGTERM", 143)])
+@pytest.mark.parametrize(
+    "where",
+    ["rsfix.video.writer.reserve_temp_path", "rsfix.video.folder.reserve_temp_path", "rsfix.pipeline.job.open_sink"],
+)
+def test_a_signal_just_after_a_temporary_file_is_made_leaves_nothing(
+    clip: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, where: str, signame: str, code: int
+) -> None:
+    import importlib
+    import signal
+    import threading
+
+    assert threading.current_thread() is threading.main_thread()  # where handlers run
+    module, name = where.rsplit(".", 1)
+    monkeypatch.setattr(
+        importlib.import_module(module),
+        name,
+        _signal_after(getattr(importlib.import_module(module), name), getattr(signal, signame)),
+    )
+    out = tmp_path / "out"
+    out.mkdir()
+    r = invoke("correct", str(clip), "-o", str(out / "o.mp4"), "--flow-dir", str(out / "flows"), *FLOW)
+    assert r.exit_code == code, r.output
+    assert "Traceback" not in r.output
+    assert list(out.iterdir()) == []  # neither the temporary video nor the staged flow folder

@@ -26,6 +26,7 @@ from rsfix.pipeline.sinks import Encoding, TruncationGuard, open_sink
 from rsfix.pipeline.stream import correct_frames
 from rsfix.video import STDIO, open_source
 from rsfix.video.folder import StagedFolder
+from rsfix.video.signals import held_signals
 from rsfix.video.threads import BackgroundWriter, prefetch
 
 
@@ -270,11 +271,13 @@ def correct_job(
     names = list(getattr(reader, "names", None) or []) or None
     sink = flows = None
     try:
-        sink = open_sink(
-            reader, job.kind, job.dst, pattern=job.pattern, encoding=options.encoding, overwrite=options.overwrite
-        )
-        if job.flow_dir is not None:
-            flows = FlowExporter(job.flow_dir, raw=options.raw_flow, overwrite=options.overwrite)
+        # Held until both are stored, so the ``finally`` below can remove what they created.
+        with held_signals():
+            sink = open_sink(
+                reader, job.kind, job.dst, pattern=job.pattern, encoding=options.encoding, overwrite=options.overwrite
+            )
+            if job.flow_dir is not None:
+                flows = FlowExporter(job.flow_dir, raw=options.raw_flow, overwrite=options.overwrite)
         label = Path(job.src).name if job.src != STDIO else "stdin"
         stem = (lambda i: Path(names[i]).stem) if names else (lambda i: f"{i:06d}")
         guard = TruncationGuard(reader, options.allow_truncated)

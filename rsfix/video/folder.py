@@ -22,6 +22,7 @@ import shutil
 from pathlib import Path
 
 from rsfix.video.reader import VideoError, reserve_temp_path
+from rsfix.video.signals import held_signals
 
 MANIFEST = ".rsfix-manifest.json"
 
@@ -57,7 +58,8 @@ class StagedFolder:
         # Stage inside an existing folder (same file system, and no write access to its
         # parent needed), or beside a new one, which then appears in one rename.
         anchor = self.folder / ".rsfix" if self._existed else self.folder
-        self._stage: Path | None = reserve_temp_path(anchor, suffix=".tmp", folder=True)
+        with held_signals():  # an interrupt between creating and recording it would orphan it
+            self._stage: Path | None = reserve_temp_path(anchor, suffix=".tmp", folder=True)
 
     def path(self, name: str) -> Path:
         """The staging path of the bare file name ``name`` (VideoError if taken or not bare)."""

@@ -49,6 +49,7 @@ from rsfix.video.reader import (
     reserve_temp_path,
     source_name,
 )
+from rsfix.video.signals import held_signals
 from rsfix.video.threads import CloseOrAbort
 from rsfix.video.tracks import TrackCopier, copy_tags
 
@@ -252,8 +253,8 @@ class VideoWriter(CloseOrAbort):
         # Phones' QuickTime keys (com.apple.quicktime.make, com.android.model, ...) are written by
         # the MP4/MOV muxer only as mdta keys, with movflags=use_metadata_tags.
         keys = any(str(k).lower().startswith("com.") for k in getattr(streams_from, "metadata", {}) or {})
-        self._container = self._open_output(target, container_format, metadata_keys=keys)
         try:
+            self._container = self._open_output(target, container_format, metadata_keys=keys)
             hdr = getattr(streams_from, "hdr10", None)
             if hdr is not None and codec != "libx265":
                 self.notes.append(
@@ -286,8 +287,10 @@ class VideoWriter(CloseOrAbort):
                 raise VideoError(f"{final}: is a folder; give an output file name")
             if not final.parent.is_dir():
                 raise VideoError(f"{final}: the folder {final.parent} does not exist")
-            temp = reserve_temp_path(final, suffix=f".tmp{final.suffix}", folder=False)
-            self._final, self._temp = final, temp
+            # Held: an interrupt between creating the file and recording it would orphan it.
+            with held_signals():
+                temp = reserve_temp_path(final, suffix=f".tmp{final.suffix}", folder=False)
+                self._final, self._temp = final, temp
             sink: str | BinaryIO = str(temp)
             if metadata_keys and (fmt in QUICKTIME_FORMATS or final.suffix.lower() in QUICKTIME_SUFFIXES):
                 flags.append("use_metadata_tags")
@@ -470,7 +473,8 @@ class VideoWriter(CloseOrAbort):
         """Stop writing and remove the temporary file (idempotent; never raises on cleanup)."""
         import av
 
-        if not self._closed:
+        # No container yet when the constructor failed (or was interrupted) while opening it.
+        if not self._closed and getattr(self, "_container", None) is not None:
             self._closed = True
             try:
                 self._container.close()
