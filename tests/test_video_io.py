@@ -423,3 +423,20 @@ def test_background_writer_writes_all_and_surfaces_errors() -> None:
                 writer.write(i)
                 time.sleep(0.001)
     assert bad.items == [0, 1, 2] and bad.aborted and not bad.closed
+
+    # Ctrl-C while close() waits for the queue to drain: the caller's abort() must still
+    # reach the wrapped writer, or its temporary file stays behind.
+    cut = Sink()
+    writer = BackgroundWriter(cut, depth=2)
+    writer.write(0)
+    real_join = writer._thread.join
+
+    def interrupted_join(*args: object) -> None:
+        raise KeyboardInterrupt
+
+    writer._thread.join = interrupted_join  # type: ignore[method-assign]
+    with pytest.raises(KeyboardInterrupt):
+        writer.close()
+    writer._thread.join = real_join  # type: ignore[method-assign]
+    writer.abort()
+    assert cut.aborted and not cut.closed and not writer._thread.is_alive()

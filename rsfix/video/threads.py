@@ -115,7 +115,11 @@ class CloseOrAbort:
 
     def __exit__(self, exc_type: type[BaseException] | None, *rest: object) -> None:
         if exc_type is None:
-            self.close()
+            try:
+                self.close()
+            except BaseException:
+                self.abort()  # a close() cut short (an error, Ctrl-C) leaves nothing either
+                raise
         else:
             self.abort()
 
@@ -142,7 +146,8 @@ class BackgroundWriter(CloseOrAbort, Generic[T]):
         self._queue: "queue.Queue[Any]" = queue.Queue(maxsize=depth)
         self._stop = threading.Event()
         self._error: BaseException | None = None
-        self._done = False
+        self._done = False  # close() or abort() was called
+        self._settled = False  # the wrapped writer was closed or aborted
         self._thread = threading.Thread(target=self._run, name="rsfix-writer", daemon=True)
         self._thread.start()
 
@@ -186,11 +191,13 @@ class BackgroundWriter(CloseOrAbort, Generic[T]):
         if self._error is not None:
             self._abort_writer()
             raise self._error
+        self._settled = True
         self.writer.close()
 
     def abort(self) -> None:
-        """Drop queued items, stop the thread, abort the wrapped writer (idempotent)."""
-        if self._done:
+        """Drop queued items, stop the thread, abort the wrapped writer (idempotent). Also after
+        a close() that an interrupt cut short while it waited for the queue to drain."""
+        if self._settled:
             return
         self._done = True
         self._stop.set()
@@ -198,5 +205,6 @@ class BackgroundWriter(CloseOrAbort, Generic[T]):
         self._abort_writer()
 
     def _abort_writer(self) -> None:
+        self._settled = True
         abort = getattr(self.writer, "abort", None)
         (abort or self.writer.close)()
