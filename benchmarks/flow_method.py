@@ -24,7 +24,8 @@ import numpy as np
 from skimage.metrics import peak_signal_noise_ratio
 
 from rsfix.data.synth import SynthConfig, render_pair
-from rsfix.methods.flow.method import PRESETS, FlowMethodConfig, Timings, dis_for, run_flow_method
+from rsfix.methods.flow.flows import PRESETS, dis_for
+from rsfix.methods.flow.method import FlowMethodConfig, Timings, run_flow_method
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,8 @@ import cv2
 import numpy as np
 
 from rsfix.evaluation.metrics import ssim
-from rsfix.methods.flow.method import FlowMethodConfig, dis_for, run_flow_method
+from rsfix.methods.flow.flows import dis_for
+from rsfix.methods.flow.method import FlowMethodConfig, run_flow_method
 
 
 def parse_config(spec: str) -> FlowMethodConfig:

@@ -28,15 +28,10 @@ import numpy as np
 from skimage.metrics import peak_signal_noise_ratio
 
 from rsfix.data.synth import SynthConfig, render_pair
-from rsfix.methods.flow.method import (
-    FlowMethodConfig,
-    dis_for,
-    estimate_flows,
-    fuse_frames,
-    run_flow_method,
-    warp_frames,
-)
+from rsfix.methods.flow.flows import dis_for, estimate_flows
+from rsfix.methods.flow.method import FlowMethodConfig, run_flow_method
 from rsfix.methods.flow.timing import target_time
+from rsfix.methods.flow.warp import fuse_frames, warp_frames
 
 
 def flow_with_extra(

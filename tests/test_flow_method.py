@@ -168,7 +168,8 @@ def test_a_correction_of_the_motion_model_enters_through_the_warp() -> None:
     constant-velocity displacements (how wobble and scripts/oracle_row_correction.py plug in):
     zero changes nothing; the simulator's exact residual under vibration, where constant
     velocity fails, lifts PSNR well above the method's own."""
-    from rsfix.methods.flow.method import dis_for, estimate_flows, fuse_frames, warp_frames
+    from rsfix.methods.flow.flows import dis_for, estimate_flows
+    from rsfix.methods.flow.warp import fuse_frames, warp_frames
 
     d = render_pair(7, SynthConfig(width=W, height=H, motion="vibration", textures="train"))
     prev, cur = _u8(d["rs"][0]), _u8(d["rs"][1])
@@ -212,7 +213,8 @@ def _vibrating_pair(seed: int, freq: float, width: int = 320, height: int = 240)
 def test_wobble_model_finds_the_vibration_and_undoes_the_jello(freq: float) -> None:
     """Constant velocity cannot describe a camera shaking within a frame; the fitted rotation
     trajectory finds the shake's frequency and corrects far better."""
-    from rsfix.methods.flow.method import _grid, dis_for, estimate_flows, fb_error
+    from rsfix.methods.flow.flows import dis_for, estimate_flows, fb_error
+    from rsfix.methods.flow.geometry import pixel_grid
     from rsfix.methods.flow.wobble import fit_wobble
 
     d = _vibrating_pair(11, freq)
@@ -230,7 +232,7 @@ def test_wobble_model_finds_the_vibration_and_undoes_the_jello(freq: float) -> N
     cfg = FlowMethodConfig.quality("balanced", motion="wobble")
     flows = estimate_flows(prev, cur, cfg, dis_for(cfg))
     f01, f10 = flows.full()
-    grid = _grid(*f01.shape[:2])
+    grid = pixel_grid(*f01.shape[:2])
     fit = fit_wobble(f01, f10, flows.grey, 1.0, fb=(fb_error(f01, f10, grid), fb_error(f10, f01, grid)))
     assert fit.freq == pytest.approx(freq, abs=0.1)
 

@@ -65,7 +65,7 @@ def build_cache(
     ``seed_base`` is given (then ``seed_base + i``).
     """
     from rsfix.data.synth import SynthConfig, render_pair, sample_seed
-    from rsfix.methods.flow.method import dis_for
+    from rsfix.methods.flow.flows import dis_for
     from rsfix.methods.hybrid.corrector import flow_parts
 
     cfg = SynthConfig(width=width, height=height, motion=motion, textures=textures)

@@ -34,7 +34,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from rsfix.methods.flow.method import WORK_SCALE, PairFlows, _grid, _resize_flow, _sample, fb_error
+from rsfix.methods.flow.flows import PairFlows, fb_error
+from rsfix.methods.flow.geometry import pixel_grid, resize_flow, sample
+from rsfix.methods.flow.warp import WORK_SCALE
 
 SMOOTH_PX = 2.0  # Gaussian sigma of the normalised convolution, pixels of the work grid
 MIN_SUPPORT = 0.2  # share of trusted flow around a pixel below which its acceleration fades to 0
@@ -83,7 +85,7 @@ def quadratic_extra(flow: np.ndarray, acc: np.ndarray, frame: int, gamma: float,
         [h, w, 2] float32 displacement in pixels, ``a S (S - dt) / 2`` (module docstring).
     """
     h, w = flow.shape[:2]
-    y = _grid(h, w)[..., 1]
+    y = pixel_grid(h, w)[..., 1]
     t_p = frame + np.float32(gamma / h) * y
     t_q = (1 - frame) + np.float32(gamma / h) * (y + flow[..., 1])
     s = np.float32(tau) - t_p
@@ -103,14 +105,14 @@ def window_extra(
     fh, fw = before.f01.shape[:2]
     size = (max(1, round(fw / WORK_SCALE)), max(1, round(fh / WORK_SCALE)))
     # The acceleration is smooth: the geometry's own grid carries it at a quarter of the cost.
-    f01, f10, f12, f21 = (_resize_flow(f, size) for f in (before.f01, before.f10, after.f01, after.f10))
+    f01, f10, f12, f21 = (resize_flow(f, size) for f in (before.f01, before.f10, after.f01, after.f10))
     consistency_px = consistency_px * size[1] / fh
     h, w = f01.shape[:2]
-    grid = _grid(h, w)
+    grid = pixel_grid(h, w)
     trusted = (fb_error(f10, f01, grid) < consistency_px) & (fb_error(f12, f21, grid) < consistency_px)
     acc = acceleration(f10, f12, trusted, gamma)
     # The previous frame's pixel meets the middle frame at p + F01(p): its trajectory's acceleration.
-    return [quadratic_extra(f01, _sample(acc, grid + f01), 0, gamma, tau), quadratic_extra(f10, acc, 1, gamma, tau)]
+    return [quadratic_extra(f01, sample(acc, grid + f01), 0, gamma, tau), quadratic_extra(f10, acc, 1, gamma, tau)]
 
 
 __all__ = ["acceleration", "quadratic_extra", "window_extra"]

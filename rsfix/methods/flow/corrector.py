@@ -26,13 +26,11 @@ import numpy as np
 
 from rsfix.methods.base import Correction
 from rsfix.methods.flow.accel import window_extra
+from rsfix.methods.flow.flows import PairFlows, dis_for, estimate_flows
 from rsfix.methods.flow.method import (
     FlowMethodConfig,
-    PairFlows,
     _check_frames,
     correct_pair_flow,
-    dis_for,
-    estimate_flows,
     motion_extra,
     quality_name,
     run_flow_method,

@@ -91,7 +91,7 @@ from typing import Sequence
 import cv2
 import numpy as np
 
-from rsfix.methods.flow.method import _dis_flow, make_dis
+from rsfix.methods.flow.flows import dis_flow, make_dis
 from rsfix.methods.flow.smooth_readout import (
     SecondDifferences,
     _jacobian,
@@ -192,7 +192,7 @@ class BandObservations:
 def _work_frames(frames: Sequence[np.ndarray], width: int) -> list[np.ndarray]:
     """HxWx3 uint8 RGB frames -> single-channel uint8 work frames of at most ``width`` columns.
 
-    One principal-colour projection for all frames (as ``correct._gray_pair`` does per pair:
+    One principal-colour projection for all frames (as ``flows._gray_pair`` does per pair:
     plain luma misses isoluminant edges), stretched to 8 bits, then INTER_AREA downscaling.
     """
     picks = frames[:: max(1, len(frames) // 8)]
@@ -307,8 +307,8 @@ def grey_observations(segments: Sequence[Sequence[np.ndarray]], focal: float) ->
             weight.append(np.zeros_like(weight[-1]))
         prev: tuple[np.ndarray, np.ndarray] | None = None
         for k in range(len(grey) - 1):
-            fwd = _dis_flow(dis, grey[k], grey[k + 1])
-            back = _dis_flow(dis, grey[k + 1], grey[k])
+            fwd = dis_flow(dis, grey[k], grey[k + 1])
+            back = dis_flow(dis, grey[k + 1], grey[k])
             textured = texture_mask(grey[k])
             if prev is not None:  # frame k has both neighbours: its second differences
                 cells.append((n, k, frame_cells(fwd, back, prev[1], prev[0], textured, GRID_STEP, FB_PX)))

@@ -14,7 +14,8 @@ import torch
 
 from rsfix.methods.base import Correction
 from rsfix.methods.flow.corrector import FlowCorrector
-from rsfix.methods.flow.method import FlowMethodConfig, FlowParts, dis_for, run_flow_method
+from rsfix.methods.flow.flows import dis_for
+from rsfix.methods.flow.method import FlowMethodConfig, FlowParts, run_flow_method
 from rsfix.methods.hybrid.model import HybridInputs, HybridNet, refine
 from rsfix.methods.weights import HYBRID_MODEL
 
