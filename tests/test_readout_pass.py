@@ -15,7 +15,8 @@ from motions import turning_pan
 from typer.testing import CliRunner
 
 from rsfix.cli.main import app
-from rsfix.data.synth import Motion, SynthConfig, render_rs_frames, rotation_vector
+from rsfix.data.render import rotation_vector
+from rsfix.data.synth import Motion, SynthConfig, render_rs_frames
 from rsfix.data.trajectories import KINDS, clip_motion, render_clip
 
 SHAKE = dict(jitter_amp=float(np.deg2rad(0.3)), jitter_freq=0.7, jitter_phase=(0.4, 2.1, 4.0))

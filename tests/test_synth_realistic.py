@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 
 from rsfix.data.realism import PRESETS, RealismParams
+from rsfix.data.render import rotation_vector
 from rsfix.data.synth import (
     Motion,
     SynthConfig,
     render_pair,
     render_sequence,
-    rotation_vector,
 )
 
 W, H = 64, 48

@@ -24,21 +24,16 @@ the same pair every time; no global state.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
 
-from rsfix.data.synth import (
-    Camera,
-    Motion,
-    Plane,
-    SynthConfig,
-    render_rs,
-    rotvec_to_matrix,
-    row_times,
-)
+from rsfix.data.render import Camera, Motion, Plane, render_rs, rotvec_to_matrix, row_times
 from rsfix.data.textures import sample_texture
+
+if TYPE_CHECKING:  # annotations only: rsfix.data.synth imports this module to run the presets
+    from rsfix.data.synth import SynthConfig
 
 # Key of the degradation random streams (separate from the scene/motion/gamma streams, so the
 # degradations can change without moving a seed's scene).
