@@ -46,8 +46,9 @@ class Corrector(Protocol):
         lookahead: frames after ``cur`` the method looks at (0: each output comes from its
             pair alone; ``accel`` declares 1). A method with a look-ahead also has
             ``correct_window(frames, want_flow)``, which corrects ``frames[1]`` from the
-            window (prev, cur, next 1..lookahead); the pipeline calls ``correct_batch`` for
-            the frames at the end of a stream, whose window the input does not fill.
+            window (prev, cur, next 1..lookahead); near the end of a stream it gets the
+            frames left (fewer than ``lookahead`` after ``cur``), and the last frame, which
+            has none after it, goes to ``correct_batch``.
         frame_dtype: the frames it takes (``np.uint8``).
     """
 

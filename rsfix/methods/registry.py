@@ -231,6 +231,11 @@ METHODS: dict[str, MethodInfo] = {
             _flow_builder("wobble"),
         ),
         MethodInfo(
+            "jello",
+            "flow plus one camera-rotation trajectory across a window of frames: multi-frequency vibration (drones)",
+            _flow_builder("jello"),
+        ),
+        MethodInfo(
             "accel",
             "flow with the acceleration a three-frame window shows (pans that slow, sway, bumps)",
             _flow_builder("accel"),

@@ -33,7 +33,7 @@ class _Job:
     prev: np.ndarray  # top-to-bottom frames as the corrector sees them
     cur: np.ndarray
     first: bool = False  # frame 0: the corrector's correct_first(prev, cur)
-    after: tuple[np.ndarray, ...] = ()  # the look-ahead frames after cur (a full window), else ()
+    after: tuple[np.ndarray, ...] = ()  # the look-ahead frames after cur (at the end: those left), else ()
 
 
 def _jobs(frames: Iterable[np.ndarray], scan: Scan, lookahead: int = 0) -> Iterator[_Job]:
@@ -60,9 +60,10 @@ def _jobs(frames: Iterable[np.ndarray], scan: Scan, lookahead: int = 0) -> Itera
         if frame is None:
             break
         held.append(to_top_to_bottom(frame, scan))
-    # The end of the stream: the remaining frames have no full window; they take the pair path.
+    # The end of the stream: the remaining frames get what is left of their window (a method
+    # with a long look-ahead still sees the frames after them), the last one the pair path.
     while len(held) >= 2:
-        yield _Job(i, held[0], held[1])
+        yield _Job(i, held[0], held[1], after=tuple(held)[2:])
         held.popleft()
         i += 1
 

@@ -27,10 +27,14 @@ import numpy as np
 from rsfix.methods.base import Correction
 from rsfix.methods.flow.accel import window_extra
 from rsfix.methods.flow.flows import PairFlows, dis_for, estimate_flows
+from rsfix.methods.flow.geometry import resize_flow
+from rsfix.methods.flow.jello import LOOKAHEAD, MIN_PAIRS, BandChain, fit_trajectory, vibration_extra
+from rsfix.methods.flow.jello import MODEL_GRID as JELLO_GRID
 from rsfix.methods.flow.method import (
     FlowMethodConfig,
     _check_frames,
     correct_pair_flow,
+    model_grid,
     motion_extra,
     quality_name,
     run_flow_method,
@@ -61,7 +65,7 @@ class FlowCorrector:
     def __init__(self, cfg: FlowMethodConfig = FlowMethodConfig()) -> None:
         self.cfg = cfg
         self.name = cfg.method_name
-        self.lookahead = 1 if cfg.motion == "accel" else 0
+        self.lookahead = {"accel": 1, "jello": LOOKAHEAD}.get(cfg.motion, 0)
         self._dis = dis_for(cfg)
         # (id a, id b) -> (a, b, their fingerprints, flows): the frames are kept with their flows,
         # so their ids cannot be reused by other arrays while cached.
@@ -71,6 +75,7 @@ class FlowCorrector:
         # is that frame continues the video; any other pair (a new video, independent pairs as
         # `rsfix eval` gives them) starts the schedule anew, so it is fitted.
         self._last: tuple[np.ndarray, bytes] | None = None
+        self._chain = BandChain(_fingerprint, cfg.focal_px)
 
     def describe(self) -> dict[str, object]:
         out: dict[str, object] = {
@@ -91,23 +96,27 @@ class FlowCorrector:
     ) -> list[Correction]:
         """Correct N pairs of HxWx3 uint8 RGB top-to-bottom frames; flows only if ``want_flow``.
 
-        For ``accel`` this is its two-frame path (no next frame): the ``flow`` method.
+        For ``accel`` this is its two-frame path (no next frame): the ``flow`` method. ``jello``
+        uses the pairs of the same video it has seen (a video's last frames), else its
+        two-frame path, ``wobble``.
         """
         if len(prev) != len(cur):
             raise ValueError(f"got {len(prev)} previous frames but {len(cur)} current frames")
-        return [self._correct(p, c, None, want_flow) for p, c in zip(prev, cur)]
+        return [self._correct(p, c, (), want_flow) for p, c in zip(prev, cur)]
 
     def correct_window(self, frames: Sequence[np.ndarray], want_flow: bool = False) -> Correction:
         """Correct ``frames[1]`` from the window (prev, cur, next, ...): HxWx3 uint8 RGB
-        top-to-bottom frames of one size, ``1 + 1 + lookahead`` of them (two: the two-frame path)."""
+        top-to-bottom frames of one size, at most ``1 + 1 + lookahead`` of them (two: the
+        two-frame path; fewer at the end of a stream)."""
         if len(frames) < 2:
             raise ValueError(f"a window needs at least 2 frames, got {len(frames)}")
-        return self._correct(frames[0], frames[1], frames[2] if len(frames) > 2 and self.lookahead else None, want_flow)
+        return self._correct(frames[0], frames[1], frames[2:] if self.lookahead else (), want_flow)
 
     def correct_first(self, first: np.ndarray, second: np.ndarray, want_flow: bool = False) -> Correction:
         """The GS frame at the target scanline of ``first`` (a video's frame 0), from the pair (first, second)."""
-        cfg = dataclasses.replace(self.cfg, target_frame=0, motion="constant" if self.lookahead else self.cfg.motion)
-        return self._correct(first, second, None, want_flow, cfg)
+        motion = {"accel": "constant", "jello": "wobble"}.get(self.cfg.motion, self.cfg.motion)
+        cfg = dataclasses.replace(self.cfg, target_frame=0, motion=motion)
+        return self._correct(first, second, (), want_flow, cfg)
 
     def _pair_flows(self, a: np.ndarray, b: np.ndarray) -> PairFlows:
         """The DIS flows of (a, b), from the cache when this pair of frame objects was seen."""
@@ -126,28 +135,42 @@ class FlowCorrector:
         self,
         prev: np.ndarray,
         cur: np.ndarray,
-        nxt: np.ndarray | None,
+        ahead: Sequence[np.ndarray],
         want_flow: bool,
         cfg: FlowMethodConfig | None = None,
     ) -> Correction:
         """The pair (prev, cur) corrected with ``cfg`` (default ``self.cfg``), from cached flows,
-        plus the acceleration the pair (cur, nxt) shows when ``nxt`` is given."""
+        with what the frames ``ahead`` of ``cur`` tell (``accel``: the next one; ``jello``: all)."""
         cfg = self.cfg if cfg is None else cfg
         if cfg.readout == 0.0:
             return correct_pair_flow(prev, cur, cfg, self._dis, want_flow)  # no flows needed
         _check_frames(prev, cur)  # before the flows, for its one-line message
+        for a, b in zip([cur, *ahead], ahead):
+            _check_frames(a, b)
         before = self._pair_flows(prev, cur)
         extra = None
-        if nxt is not None:
-            _check_frames(cur, nxt)
-            tau = target_time(cfg.target, cfg.readout, cfg.target_frame)
-            extra = window_extra(before, self._pair_flows(cur, nxt), cfg.readout, tau, cfg.consistency_px)
-        elif cfg.motion == "wobble":
+        tau = target_time(cfg.target, cfg.readout, cfg.target_frame)
+        if cfg.motion == "accel" and ahead:
+            extra = window_extra(before, self._pair_flows(cur, ahead[0]), cfg.readout, tau, cfg.consistency_px)
+        elif cfg.motion == "jello":
+            pairs, i = self._chain.window([prev, cur, *ahead])
+            if len(pairs) < MIN_PAIRS:
+                cfg = dataclasses.replace(cfg, motion="wobble")  # too few pairs: the two-frame path
+            else:
+                traj = fit_trajectory(pairs, cfg.readout)
+                if traj.vibrates:
+                    h, w = cur.shape[:2]
+                    size = model_grid(w, h, JELLO_GRID)
+                    f01, f10 = (resize_flow(f, size) for f in before.full())
+                    focal = (cfg.focal_px or w) * size[0] / w
+                    extra = vibration_extra(traj, i, f01, f10, cfg.readout, tau, focal)
+                else:
+                    cfg = dataclasses.replace(cfg, motion="constant")
+        if cfg.motion == "wobble":
             if self._last is None or self._last[0] is not prev or self._last[1] != _fingerprint(prev):
                 self._schedule = VibrationSchedule()
             self._last = (cur, _fingerprint(cur))
             if self._schedule.take():
-                tau = target_time(cfg.target, cfg.readout, cfg.target_frame)
                 extra = motion_extra(cfg, *before.full(), before.grey, cfg.readout, tau)
                 self._schedule.record(extra is not None)
             if extra is None:  # no vibration found, or this pair not fitted: constant velocity

@@ -40,7 +40,7 @@ from rsfix.methods.flow.warp import WORK_SCALE, fuse_frames, warp_frames
 from rsfix.methods.flow.wobble import fit_wobble, wobble_extra
 
 MIN_SIZE = 8  # smaller frames carry too little texture for any flow
-MOTION_MODELS = ("constant", "wobble", "accel")
+MOTION_MODELS = ("constant", "wobble", "accel", "jello")
 MODEL_GRID = 256  # longest side of the grid the wobble correction is evaluated on
 
 
@@ -135,7 +135,8 @@ class FlowMethodConfig:
         """
         if name not in QUALITY_PRESETS:
             raise ValueError(f"unknown quality preset {name!r}; choose one of: {', '.join(QUALITY_PRESETS)}")
-        motion = {"var_iters": None} if overrides.get("motion", "constant") == "wobble" else {}
+        # jello falls back to wobble (two-frame inputs, a video's first frames): the same flows.
+        motion = {"var_iters": None} if overrides.get("motion", "constant") in ("wobble", "jello") else {}
         return cls(**{**QUALITY_PRESETS[name], **motion, **overrides})
 
     @property
@@ -240,13 +241,21 @@ def motion_extra(
     fit = fit_wobble(f01, f10, grey, gamma, cfg.focal_px, fb=(fb_error(f01, f10, grid), fb_error(f10, f01, grid)))
     if fit.freq == 0.0:
         return None
-    # The correction is a smooth function of the pixel position (a rotation field that
-    # oscillates along y at a few cycles per frame): a grid of MODEL_GRID points on the longer
-    # side (isotropic, so one focal length still describes it) is ample at any frame size.
-    scale = min(1.0 / WORK_SCALE, MODEL_GRID / max(w, h))
-    grid_size = (max(1, round(w * scale)), max(1, round(h * scale)))
+    grid_size = model_grid(w, h)
     model = wobble_extra(fit, resize_flow(f01, grid_size), resize_flow(f10, grid_size), gamma, tau, w)
     return [resize_flow(e, (w, h)) for e in model]
+
+
+def model_grid(w: int, h: int, longest: int = MODEL_GRID) -> tuple[int, int]:
+    """(width, height) of the grid a rotation model's correction of a w x h frame is evaluated on.
+
+    The correction is a smooth function of the pixel position (a rotation field that
+    oscillates along y at a few cycles per frame): a grid of ``longest`` points on the longer
+    side (isotropic, so one focal length still describes it) is ample at any frame size.
+    ``longest``: that side (default MODEL_GRID).
+    """
+    scale = min(1.0 / WORK_SCALE, longest / max(w, h))
+    return max(1, round(w * scale)), max(1, round(h * scale))
 
 
 def undistortion_flows(

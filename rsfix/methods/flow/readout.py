@@ -223,7 +223,7 @@ def texture_mask(grey: np.ndarray) -> np.ndarray:
     return cv2.cornerMinEigenVal(grey, 5, 3) > MIN_TEXTURE
 
 
-def _band_rotations(
+def band_rotations(
     flow: np.ndarray, back: np.ndarray, focal: float, textured: np.ndarray | None = None
 ) -> tuple[np.ndarray, ...]:
     """Robust small-rotation fit of each row band of one forward flow field.
@@ -314,7 +314,7 @@ def grey_observations(segments: Sequence[Sequence[np.ndarray]], focal: float) ->
                 cells.append((n, k, frame_cells(fwd, back, prev[1], prev[0], textured, GRID_STEP, FB_PX)))
             prev = (fwd, back)
             tracks.add(offset + k, fwd, back, textured)
-            d, yc, vbar, wt = _band_rotations(fwd, back, focal, textured)
+            d, yc, vbar, wt = band_rotations(fwd, back, focal, textured)
             # A row's capture time refers to its centre: work row y covers [y, y + 1) of H rows.
             deltas.append(d)
             y_own.append((yc + 0.5) / h)
@@ -406,7 +406,7 @@ def sine_columns(t1: np.ndarray, t2: np.ndarray, freqs: np.ndarray) -> np.ndarra
     return np.exp(2j * np.pi * freqs[:, None] * t2[None, :]) - np.exp(2j * np.pi * freqs[:, None] * t1[None, :])
 
 
-def _orth(x: np.ndarray) -> np.ndarray:
+def orth(x: np.ndarray) -> np.ndarray:
     """An orthonormal basis [M, r] of the columns of x [M, C] (rank-revealing, unlike plain QR)."""
     u, sv, _ = np.linalg.svd(x, full_matrices=False)
     return u[:, sv > sv[0] * 1e-9] if sv.size and sv[0] > 0 else u[:, :0]
@@ -427,7 +427,7 @@ def _fit_axis(d: np.ndarray, w: np.ndarray, base: np.ndarray, cand: np.ndarray, 
     y = d * sw
     chosen = [base * sw[:, None]]
     nf = cand.shape[1] // 2
-    q = _orth(chosen[0])
+    q = orth(chosen[0])
     for _ in range(N_SINES if nf else 0):
         r = y - q @ (q.T @ y)
         proj = (q.T @ cand).reshape(q.shape[1], nf, 2)
@@ -436,7 +436,7 @@ def _fit_axis(d: np.ndarray, w: np.ndarray, base: np.ndarray, cand: np.ndarray, 
         gain = np.einsum("fk,fk->f", bvec, np.linalg.solve(gram, bvec[..., None])[..., 0])
         j = int(np.argmax(gain))
         chosen.append(cand[:, 2 * j : 2 * j + 2])
-        q = _orth(np.concatenate(chosen, 1))
+        q = orth(np.concatenate(chosen, 1))
     x = np.concatenate(chosen, 1) / np.where(sw > 0, sw, 1.0)[:, None]  # back to unweighted columns
     wt = w.copy()
     for _ in range(IRLS_ITERS + 1):

@@ -196,13 +196,6 @@ def _match(
     return xy_other
 
 
-def _to_target(cam: _Camera, theta: torch.Tensor, w: float, xy: torch.Tensor, frame: int, tau: float) -> torch.Tensor:
-    """Where pixels xy [N, 2] of ``frame`` appear in the global-shutter image at time tau: [N, 2]."""
-    d = rotate(rotation_vector(theta, cam.time(xy[:, 1], frame), w), cam.ray(xy))
-    r_tau = rotation_vector(theta, torch.full((1,), float(tau), dtype=_DT), w)
-    return cam.project(rotate(-r_tau.expand_as(d), d))
-
-
 def _angular(f: float) -> float:
     """w = 2 pi f in rad per frame period; any value when there is no vibration term (f = 0)."""
     return 2 * math.pi * f if f else 1.0
@@ -489,25 +482,51 @@ def fit_wobble(
 def wobble_extra(
     fit: WobbleFit, f01: np.ndarray, f10: np.ndarray, gamma: float, tau: float, frame_width: int
 ) -> list[np.ndarray]:
-    """Per frame (0, 1) the hxwx2 float32 correction of the constant-velocity undistortion flow.
-
-    For each pixel p of frame k: the model's displacement of p to the global-shutter image at
-    tau, minus :func:`displacement_to_target` of the model's own flow at p (module docstring).
-    The grid is that of ``f01``/``f10`` (hxwx2, pixels of that grid), which may be coarser
-    than the ``frame_width`` the fit was made at (the focal length is scaled, values are in
-    pixels of the grid); the flows only seed the matched rows' times.
-    """
-    h, w_img = f01.shape[:2]
-    cam = _Camera(w_img, h, gamma, fit.focal * w_img / frame_width)
+    """Per frame (0, 1) the hxwx2 float32 correction of the constant-velocity undistortion flow
+    (:func:`rotation_extra` of the fitted trajectory). The grid is that of ``f01``/``f10``
+    (hxwx2, pixels of that grid), which may be coarser than the ``frame_width`` the fit was
+    made at (the focal length is scaled, values are in pixels of the grid)."""
     theta = torch.from_numpy(fit.theta).to(_DT)
     w = _angular(fit.freq)
+    return rotation_extra(
+        lambda t: rotation_vector(theta, t, w), f01, f10, gamma, tau, fit.focal * f01.shape[1] / frame_width
+    )
+
+
+def rotation_extra(
+    rotation: Callable[[torch.Tensor], torch.Tensor],
+    f01: np.ndarray,
+    f10: np.ndarray,
+    gamma: float,
+    tau: float,
+    focal: float,
+) -> list[np.ndarray]:
+    """Per frame (0, 1) of a pair the hxwx2 float32 correction of the constant-velocity
+    undistortion flow that a camera-rotation trajectory makes.
+
+    ``rotation(t)``: the rotation vectors [N, 3] float32 (rad) at times t [N] (frame periods,
+    0 = the earlier frame's first row, 1 = the later frame's; r(1) = 0). For each pixel p of
+    frame k: the trajectory's displacement of p to the global-shutter image at ``tau``, minus
+    :func:`displacement_to_target` of the trajectory's own flow at p (module docstring). The
+    grid is that of ``f01``/``f10`` (hxwx2, pixels of that grid; ``focal`` in the same
+    pixels); the flows only seed the matched rows' times.
+    """
+    h, w_img = f01.shape[:2]
+    cam = _Camera(w_img, h, gamma, focal)
     ys, xs = np.mgrid[0:h, 0:w_img]
     pts = torch.from_numpy(np.stack([xs.ravel(), ys.ravel()], 1).astype(np.float32))
+    r_tau = rotation(torch.full((1,), float(tau), dtype=_DT))
     out = []
     with torch.no_grad():
         for k, flow in ((0, f01), (1, f10)):
-            target = (_to_target(cam, theta, w, pts, k, tau) - pts).numpy().reshape(h, w_img, 2)
-            guess = pts[:, 1] + torch.from_numpy(flow[..., 1].reshape(-1).astype(np.float32))
-            model_flow = (_match(cam, theta, w, pts, k, guess) - pts).numpy().reshape(h, w_img, 2).astype(np.float32)
+            d = rotate(rotation(cam.time(pts[:, 1], k)), cam.ray(pts))
+            target = (cam.project(rotate(-r_tau.expand_as(d), d)) - pts).numpy().reshape(h, w_img, 2)
+            # The other frame's row time depends on the row the point lands in: fixed-point
+            # iteration from the measured flow (as _match).
+            y = pts[:, 1] + torch.from_numpy(flow[..., 1].reshape(-1).astype(np.float32))
+            for _ in range(MATCH_ITERS):
+                xy_other = cam.project(rotate(-rotation(cam.time(y, 1 - k)), d))
+                y = xy_other[:, 1]
+            model_flow = (xy_other - pts).numpy().reshape(h, w_img, 2).astype(np.float32)
             out.append((target - displacement_to_target(model_flow, k, gamma, tau)).astype(np.float32))
     return out
