@@ -280,3 +280,47 @@ def test_jello_keeps_only_the_pairs_a_window_can_still_need() -> None:
     assert sum(1 for _ in correct_frames(frames, corrector)) == 40
     # Memory stays flat along a video: the pairs before the window and its look-ahead, no more.
     assert len(corrector._chain._pairs) <= module.PAIRS_BEFORE + 1 + module.LOOKAHEAD
+
+
+def _bands(rotation, pairs: int, gamma: float, noise: float, seed: int = 0) -> list:
+    """Band observations of a known rotation trajectory ([N] times -> [N, 3] rad), 20 bands, no vertical motion."""
+    from rsfix.methods.flow.jello import PairBands
+
+    rng = np.random.default_rng(seed)
+    y = (np.arange(20) + 0.5) / 20
+    out = []
+    for k in range(pairs):
+        delta = rotation(k + 1 + gamma * y) - rotation(k + gamma * y) + rng.normal(0, noise, (20, 3))
+        out.append(PairBands(delta, y, y.copy(), np.ones(20)))
+    return out
+
+
+def test_jello_fit_finds_the_frequencies_of_a_known_trajectory() -> None:
+    from rsfix.methods.flow.jello import fit_trajectory
+
+    freqs, amp = np.array([[1.66, 3.3], [2.28, 1.5], [1.3, 2.7]]), 2e-3  # cycles per frame; rad (~0.6 px at 320)
+
+    def smooth(t: np.ndarray) -> np.ndarray:
+        return np.stack([1e-3 * t, 2e-4 * t**2, -5e-4 * t], -1)
+
+    def shake(t: np.ndarray) -> np.ndarray:
+        return amp * np.sin(2 * np.pi * freqs[None, :, :] * t[:, None, None]).sum(-1)
+
+    traj = fit_trajectory(_bands(lambda t: smooth(t) + shake(t), 30, 0.7, 2e-5), 0.7)
+    for a in range(3):
+        found = sorted(traj.freqs[a][np.hypot(*traj.sines[a].T) > amp / 2])
+        assert np.allclose(found, sorted(freqs[a]), atol=0.03), (a, traj.freqs[a], traj.sines[a])
+    # The fitted shake follows the true one to a tenth of its amplitude inside the window.
+    t = np.linspace(5, 25, 400)
+    err = traj.rotation(t) - traj.rotation(t, vibration=False) - shake(t)
+    assert np.sqrt(np.mean(err**2)) < 0.1 * amp
+
+
+def test_jello_fit_takes_no_sinusoid_from_smooth_motion_and_noise() -> None:
+    from rsfix.methods.flow.jello import fit_trajectory
+
+    def rotation(t: np.ndarray) -> np.ndarray:  # a pan that slows and turns, no vibration
+        return np.stack([2e-4 * t, 0.02 * np.tanh((t - 15) / 6), 1e-4 * t**2], -1)
+
+    traj = fit_trajectory(_bands(rotation, 30, 0.7, 1e-4), 0.7)
+    assert not traj.vibrates, traj.freqs

@@ -6,7 +6,7 @@ here, so they run the same thing.
     >>> corrector = rsfix.build_corrector("flow", readout=0.8)          # doctest: +SKIP
     >>> frames_out = list(rsfix.correct_frames(frames, corrector))       # doctest: +SKIP
 
-Names: ``auto``, ``flow``, ``wobble``, ``accel``, ``sunet``, ``hybrid`` (:data:`METHODS`). ``auto`` is
+Names: ``auto``, ``flow``, ``wobble``, ``jello``, ``accel``, ``sunet``, ``hybrid`` (:data:`METHODS`). ``auto`` is
 the method that measured best for the options given: the network a weights file is for
 when one is given; else a shipped learned model whose metadata records that it measured
 better than the flow method (``auto_method``); else ``wobble``, the best without weights

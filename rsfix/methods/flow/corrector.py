@@ -1,4 +1,4 @@
-"""The flow methods as a :class:`rsfix.methods.base.Corrector`: ``flow``, ``wobble`` and ``accel``.
+"""The flow methods as a :class:`rsfix.methods.base.Corrector`: ``flow``, ``wobble``, ``accel`` and ``jello``.
 
 ``flow`` and ``wobble`` correct each frame from its pair (prev, cur). ``accel`` sees a window
 of three frames (prev, cur, next; ``lookahead`` 1) and adds the acceleration they show
@@ -8,6 +8,11 @@ flows of a pair are computed once: consecutive windows share a pair, as do a vid
 and 1 (both come from the pair (0, 1)) for every flow method, and the corrector keeps the
 flows of the last ``FLOW_CACHE`` pairs, keyed by the frame objects it is given (and a sample
 of their pixels, so that a buffer refilled in place is not mistaken for the frame it held).
+
+``jello`` sees a window of up to 24 pairs before the frame and 16 frames after it
+(:mod:`rsfix.methods.flow.jello`); the band observations of each pair are computed once
+(:class:`rsfix.methods.flow.jello.BandChain`), windows of fewer than 10 pairs take the
+two-frame path, which is ``wobble``.
 
 ``wobble`` fits its vibration model on the pairs a :class:`rsfix.methods.flow.wobble.VibrationSchedule`
 picks along a video: every pair while it finds vibration, about one in nine where it finds
@@ -28,7 +33,7 @@ from rsfix.methods.base import Correction
 from rsfix.methods.flow.accel import window_extra
 from rsfix.methods.flow.flows import PairFlows, dis_for, estimate_flows
 from rsfix.methods.flow.geometry import resize_flow
-from rsfix.methods.flow.jello import LOOKAHEAD, MIN_PAIRS, BandChain, fit_trajectory, vibration_extra
+from rsfix.methods.flow.jello import LOOKAHEAD, MIN_PAIRS, PAIRS_BEFORE, BandChain, fit_trajectory, vibration_extra
 from rsfix.methods.flow.jello import MODEL_GRID as JELLO_GRID
 from rsfix.methods.flow.method import (
     FlowMethodConfig,
@@ -54,9 +59,9 @@ def _fingerprint(frame: np.ndarray) -> bytes:
 class FlowCorrector:
     """The flow method as a :class:`rsfix.methods.base.Corrector` (one DIS estimator reused).
 
-    ``name`` is ``cfg.method_name``: "flow", or the motion model's ("wobble", "accel"). It runs
-    on the CPU (OpenCV). ``lookahead`` is 1 for ``accel`` (frames after the corrected one that
-    :meth:`correct_window` takes), else 0.
+    ``name`` is ``cfg.method_name``: "flow", or the motion model's ("wobble", "accel", "jello").
+    It runs on the CPU (OpenCV). ``lookahead`` (frames after the corrected one that
+    :meth:`correct_window` takes) is 1 for ``accel``, 16 for ``jello``, else 0.
     """
 
     frame_dtype = np.uint8
@@ -85,8 +90,13 @@ class FlowCorrector:
             "target": self.cfg.target,
             "device": self.device,
         }
-        if self.lookahead:
+        if self.cfg.motion == "accel":
             out["window"] = "previous, current and next frame; the first and last frames use the two-frame path"
+        if self.cfg.motion == "jello":
+            out["window"] = (
+                f"up to {PAIRS_BEFORE} pairs before the frame and {LOOKAHEAD} frames after it; "
+                f"windows of fewer than {MIN_PAIRS} pairs use wobble's two-frame path"
+            )
         if self.cfg.motion == "wobble":
             out["vibration_fit"] = "every pair while vibration is found; else about one pair in nine"
         return out

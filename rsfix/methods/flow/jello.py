@@ -72,9 +72,7 @@ LOOKAHEAD = 16  # frames after the corrected one in its window (a 41-pair window
 MIN_PAIRS = 10  # windows with fewer pairs (two-frame inputs, short clips) are not fitted (6: noisy on 8 frames)
 IRLS_ITERS = 3
 CAUCHY_MAD = 2.0  # Cauchy scale of the final refit, in robust standard deviations of the residuals
-MODEL_GRID = (
-    64  # longest side of the grid the correction is evaluated on (>= 13 rows per cycle at 3.7 cycles per frame)
-)
+MODEL_GRID = 64  # longest side of the grid the correction is evaluated on (13 rows per cycle at 3.7 per frame)
 TABLE_SIZE = 2048  # samples of the trajectory over a pair (~170 per cycle at 4 cycles per frame)
 TABLE_MARGIN = 0.5  # frame periods tabulated beyond the pair's rows, for matches that leave them
 

@@ -66,7 +66,10 @@ class FlowMethodConfig:
             (:mod:`rsfix.methods.flow.wobble`; 4-6x slower end to end at 640x480), or
             ``accel``: per-pixel quadratic trajectories through the previous, current and
             next frame (:mod:`rsfix.methods.flow.accel`; a three-frame window, so the
-            corrector declares a look-ahead of one frame).
+            corrector declares a look-ahead of one frame), or ``jello``: one rotation
+            trajectory with several vibration frequencies across a window of pairs
+            (:mod:`rsfix.methods.flow.jello`; through :class:`FlowCorrector` only, which
+            holds the window; a lone pair is corrected as ``wobble``).
         focal_px: focal length in pixels for ``wobble`` (None: the frame width).
         finest_scale: DIS finest pyramid level (0 = full resolution, 1 = half, ...; None:
             the preset's own, 2 for ``ultrafast``/``fast``, i.e. the flow is estimated on a
@@ -141,7 +144,7 @@ class FlowMethodConfig:
 
     @property
     def method_name(self) -> str:
-        """The CLI's name of this configuration's method: "flow", or the motion model's ("wobble", "accel")."""
+        """The CLI's name of this configuration's method: "flow", or the motion model's ("wobble", "accel", "jello")."""
         return "flow" if self.motion == "constant" else self.motion
 
 
@@ -234,8 +237,9 @@ def motion_extra(
     (full-resolution pixels), fitted on the full-resolution flows and evaluated on a coarser
     grid (the correction is smooth).
     """
-    if cfg.motion != "wobble":
+    if cfg.motion not in ("wobble", "jello"):
         return None  # constant velocity; accel needs a third frame (its window gives ``extra``)
+    # jello without its window (a lone pair): the pair's own fit, as wobble.
     h, w = f01.shape[:2]
     grid = pixel_grid(h, w)
     fit = fit_wobble(f01, f10, grey, gamma, cfg.focal_px, fb=(fb_error(f01, f10, grid), fb_error(f10, f01, grid)))
@@ -326,7 +330,7 @@ def run_flow_method(
     t0 = time.perf_counter()
     flows = estimate_flows(prev, cur, cfg, dis) if flows is None else flows
     t_flow = time.perf_counter()
-    if extra is None and cfg.motion == "wobble":
+    if extra is None and cfg.motion in ("wobble", "jello"):
         # The motion model was fitted and tuned on the raw full-resolution DIS flows.
         extra = motion_extra(cfg, *flows.full(), flows.grey, gamma, tau)
     t1 = time.perf_counter()
