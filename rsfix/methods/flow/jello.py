@@ -56,9 +56,11 @@ from rsfix.methods.flow.readout import (
     FREQS,
     MIN_BAND_WEIGHT,
     band_rotations,
+    frequency_gains,
     orth,
     sine_columns,
     texture_mask,
+    weighted_candidates,
 )
 from rsfix.methods.flow.wobble import rotation_extra
 
@@ -210,19 +212,10 @@ def _fit_axis(
     """
     sw = np.sqrt(w)
     y = d * sw
-    nf = len(freqs)
-    c = np.empty((len(d), 2 * nf))  # weighted cosine / sine increment columns, interleaved
-    c[:, 0::2], c[:, 1::2] = (cand.real * sw).T, (cand.imag * sw).T
-    cc, cs, ss = (c[:, 0::2] ** 2).sum(0), (c[:, 0::2] * c[:, 1::2]).sum(0), (c[:, 1::2] ** 2).sum(0)
-    gram = np.stack([np.stack([cc, cs], -1), np.stack([cs, ss], -1)], -2)  # [F, 2, 2]
+    c, gram = weighted_candidates(cand, sw)
     cols, chosen = [base], []
     for _ in range(N_SINES):
-        q = orth(np.concatenate(cols, 1) * sw[:, None])
-        r = y - q @ (q.T @ y)
-        proj = (q.T @ c).reshape(q.shape[1], nf, 2)
-        g = gram - np.einsum("qfk,qfl->fkl", proj, proj) + 1e-12 * np.eye(2)
-        b = (r @ c).reshape(nf, 2)
-        gain = np.einsum("fk,fk->f", b, np.linalg.solve(g, b[..., None])[..., 0])
+        gain = frequency_gains(y, orth(np.concatenate(cols, 1) * sw[:, None]), c, gram)
         j = int(np.argmax(gain))
         if gain[j] < PEAK_RATIO * np.median(gain):
             break

@@ -429,12 +429,7 @@ def _fit_axis(d: np.ndarray, w: np.ndarray, base: np.ndarray, cand: np.ndarray, 
     nf = cand.shape[1] // 2
     q = orth(chosen[0])
     for _ in range(N_SINES if nf else 0):
-        r = y - q @ (q.T @ y)
-        proj = (q.T @ cand).reshape(q.shape[1], nf, 2)
-        gram = cand_gram - np.einsum("pfk,pfl->fkl", proj, proj) + 1e-9 * np.eye(2)
-        bvec = (r @ cand).reshape(nf, 2)
-        gain = np.einsum("fk,fk->f", bvec, np.linalg.solve(gram, bvec[..., None])[..., 0])
-        j = int(np.argmax(gain))
+        j = int(np.argmax(frequency_gains(y, q, cand, cand_gram)))
         chosen.append(cand[:, 2 * j : 2 * j + 2])
         q = orth(np.concatenate(chosen, 1))
     x = np.concatenate(chosen, 1) / np.where(sw > 0, sw, 1.0)[:, None]  # back to unweighted columns
@@ -447,6 +442,28 @@ def _fit_axis(d: np.ndarray, w: np.ndarray, base: np.ndarray, cand: np.ndarray, 
     return res
 
 
+def weighted_candidates(sines: np.ndarray, sw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The candidate columns of :func:`_fit_axis`: complex increment columns ``sines`` [F, M]
+    times the square-root weights ``sw`` [M] as [M, 2F] (cosine, sine of each frequency,
+    interleaved), and their per-frequency Gram blocks [F, 2, 2]."""
+    cand = np.empty((len(sw), 2 * len(sines)))
+    cand[:, 0::2] = (sines.real * sw).T
+    cand[:, 1::2] = (sines.imag * sw).T
+    c3 = cand.reshape(len(sw), -1, 2)
+    return cand, np.einsum("mfk,mfl->fkl", c3, c3)
+
+
+def frequency_gains(y: np.ndarray, q: np.ndarray, cand: np.ndarray, cand_gram: np.ndarray) -> np.ndarray:
+    """The residual energy [F] each candidate frequency would remove from the weighted data y [M]
+    beside the orthonormal columns q [M, r] already chosen (see :func:`_fit_axis`)."""
+    nf = cand.shape[1] // 2
+    r = y - q @ (q.T @ y)
+    proj = (q.T @ cand).reshape(q.shape[1], nf, 2)
+    gram = cand_gram - np.einsum("pfk,pfl->fkl", proj, proj) + 1e-9 * np.eye(2)
+    bvec = (r @ cand).reshape(nf, 2)
+    return np.einsum("fk,fk->f", bvec, np.linalg.solve(gram, bvec[..., None])[..., 0])
+
+
 def _pair_costs(
     obs: BandObservations, data: np.ndarray, w: np.ndarray, gamma: float, step: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -456,12 +473,7 @@ def _pair_costs(
     weighted by the band's inlier share; a pair's cost sums its bands.
     """
     base, sines = _design(obs, gamma, step)
-    sw = np.sqrt(w)
-    cand = np.empty((len(w), 2 * len(sines)))
-    cand[:, 0::2] = (sines.real * sw).T
-    cand[:, 1::2] = (sines.imag * sw).T
-    c3 = cand.reshape(len(w), -1, 2)
-    cand_gram = np.einsum("mfk,mfl->fkl", c3, c3)
+    cand, cand_gram = weighted_candidates(sines, np.sqrt(w))
     res = np.stack([_fit_axis(data[:, c], w, base, cand, cand_gram) for c in range(3)], 1)
     cost = (w[:, None] * np.log1p((res / CAUCHY_NOISE) ** 2)).sum(1)
     return cost.reshape(obs.delta.shape[:2]).sum(1), res
