@@ -34,10 +34,11 @@ the constant-velocity formula makes of the model's own flow), with the whole tra
 with its spline alone. The smooth part stays with the flow method's per-pixel constant
 velocity, which keeps parallax; the sinusoids move whole rows, whatever their depth.
 
-Measured (scratch harness, session 11, readout told, 32 frames of 640x480, seeds 3000-3033 of
-``benchmarks/video_motion.py``): drone clips +0.3 to +2.3 dB over ``flow`` (mean +1.4), car,
-walking and turning pans -0.0 to +0.2 dB, the bundled sample 30.8 dB (``wobble`` 33.0, ``flow``
-22.3). ``docs/flow-method.md`` has the benchmark's table.
+Measured (``benchmarks/video_motion.py --seed 4000``, fresh realistic clips, 32 frames of
+640x480, readout told; docs/flow-method.md has the table): drones +0.55 dB over ``flow``
+(residual 1.98 -> 1.29 px), walks and pans +0.03-0.04, cars -0.26 (one clip -0.69: a pitch
+pair at 0.18 and 0.86 cycles per frame, aliases of each other, taken as vibration); the
+bundled sample 30.8 dB against ``wobble``'s 32.6, so ``wobble`` stays the default.
 """
 
 from __future__ import annotations
