@@ -32,14 +32,11 @@ import numpy as np
 from rsfix.methods.base import Correction
 from rsfix.methods.flow.accel import window_extra
 from rsfix.methods.flow.flows import PairFlows, dis_for, estimate_flows
-from rsfix.methods.flow.geometry import resize_flow
 from rsfix.methods.flow.jello import LOOKAHEAD, MIN_PAIRS, PAIRS_BEFORE, BandChain, fit_trajectory, vibration_extra
-from rsfix.methods.flow.jello import MODEL_GRID as JELLO_GRID
 from rsfix.methods.flow.method import (
     FlowMethodConfig,
     _check_frames,
     correct_pair_flow,
-    model_grid,
     motion_extra,
     quality_name,
     run_flow_method,
@@ -169,11 +166,7 @@ class FlowCorrector:
             else:
                 traj = fit_trajectory(pairs, cfg.readout)
                 if traj.vibrates:
-                    h, w = cur.shape[:2]
-                    size = model_grid(w, h, JELLO_GRID)
-                    f01, f10 = (resize_flow(f, size) for f in before.full())
-                    focal = (cfg.focal_px or w) * size[0] / w
-                    extra = vibration_extra(traj, i, f01, f10, cfg.readout, tau, focal)
+                    extra = vibration_extra(traj, i, *before.full(), cfg.readout, tau, cfg.focal_px)
                 else:
                     cfg = dataclasses.replace(cfg, motion="constant")
         if cfg.motion == "wobble":

@@ -13,7 +13,9 @@ each frame's rows by the sinusoids' part of it. It is the motion model of the re
 estimator's shake fit (:mod:`rsfix.methods.flow.readout`, step 3), with the readout known:
 the same observations (per row band of each pair, the small camera rotation that best explains
 its forward DIS flow, :func:`rsfix.methods.flow.readout.band_rotations`, at ``WORK_WIDTH``
-columns) and the same increment columns (:func:`rsfix.methods.flow.readout.sine_columns`).
+columns; here of each frame's luma, as a stream has no clip to take a principal colour axis
+from) and the same increment columns and greedy step (:func:`rsfix.methods.flow.readout.sine_columns`,
+:func:`rsfix.methods.flow.readout.frequency_gains`).
 
 Fitting (:func:`fit_trajectory`): the spline first, then greedily up to ``N_SINES`` frequencies
 per axis from the readout estimator's grid (0.04-4 cycles per frame period), each the one that
@@ -52,6 +54,8 @@ import torch
 from scipy.interpolate import BSpline
 
 from rsfix.methods.flow.flows import dis_flow, make_dis
+from rsfix.methods.flow.geometry import resize_flow
+from rsfix.methods.flow.method import model_grid
 from rsfix.methods.flow.readout import (
     DIS_PRESET,
     FREQS,
@@ -259,13 +263,19 @@ def vibration_extra(
     f10: np.ndarray,
     gamma: float,
     tau: float,
-    focal: float,
+    focal_px: float | None = None,
 ) -> list[np.ndarray]:
     """Per frame of the pair (``pair``, ``pair`` + 1) of the trajectory's window, the hxwx2
     float32 change the sinusoids make to the constant-velocity undistortion displacements
-    (module docstring), on the grid of the flows ``f01``/``f10`` (pixels of that grid, focal
-    length ``focal`` in them); ``tau``: target time in the pair's frame periods (1 = the later
-    frame's first row)."""
+    (module docstring). ``f01``/``f10``: the pair's HxWx2 float32 flows at the frames'
+    resolution (pixels); ``focal_px``: the frames' focal length in pixels (None: their width);
+    ``tau``: target time in the pair's frame periods (1 = the later frame's first row). The
+    result is on a grid of ``MODEL_GRID`` points on the longer side, in pixels of that grid
+    (the flow method takes a correction on any grid of the frame's aspect)."""
+    h, w = f01.shape[:2]
+    size = model_grid(w, h, MODEL_GRID)
+    f01, f10 = resize_flow(f01, size), resize_flow(f10, size)
+    focal = (focal_px or w) * size[0] / w
 
     # The trajectory tabulated over the pair's times (its rows, and the rows their matches land
     # in) and interpolated: evaluating the spline at every grid point was 60 % of the model's time.
