@@ -247,20 +247,25 @@ def test_wobble_model_leaves_steady_motion_to_constant_velocity(rotation_pairs: 
         assert np.array_equal(plain.image, wobble.image)
 
 
-def test_vibration_schedule_fits_every_shaking_pair_and_backs_off_on_steady_footage() -> None:
-    """Pairs without vibration leave out the next 1, 2, 4, then MAX_SKIP pairs; a pair with
-    vibration brings back a fit on every pair, so vibration that starts mid-clip is taken up
-    within MAX_SKIP pairs."""
-    from rsfix.methods.flow.wobble import MAX_SKIP, VibrationSchedule
-
-    s = VibrationSchedule()
+def _fitted(s: "VibrationSchedule", pairs: int) -> list[bool]:  # noqa: F821
+    """Which of the next ``pairs`` pairs the schedule fits, every fit finding nothing."""
     fitted = []
-    for _ in range(40):  # steady footage: every fit finds nothing
+    for _ in range(pairs):
         fitted.append(s.take())
         if fitted[-1]:
             s.record(False)
-    gaps = np.diff(np.flatnonzero(fitted)) - 1
-    assert list(gaps[:4]) == [1, 2, 4, MAX_SKIP] and set(gaps[4:]) == {MAX_SKIP}
+    return fitted
+
+
+def test_vibration_schedule_fits_every_shaking_pair_and_backs_off_on_steady_footage() -> None:
+    """Steady footage from the start: a fit that finds nothing leaves out MAX_SKIP pairs. A
+    pair with vibration brings back a fit on every pair, so vibration that starts mid-clip is
+    taken up within MAX_SKIP pairs; once it stops, the gaps grow 1, 2, 4, then MAX_SKIP."""
+    from rsfix.methods.flow.wobble import MAX_SKIP, VibrationSchedule
+
+    s = VibrationSchedule()
+    fitted = _fitted(s, 40)
+    assert fitted[0] and set(np.diff(np.flatnonzero(fitted)) - 1) == {MAX_SKIP}
     waited = 0
     while not s.take():  # the shake starts: it is fitted within MAX_SKIP pairs...
         waited += 1
@@ -269,6 +274,8 @@ def test_vibration_schedule_fits_every_shaking_pair_and_backs_off_on_steady_foot
     for _ in range(10):  # ...and then on every pair while it lasts
         assert s.take()
         s.record(True)
+    gaps = np.diff(np.flatnonzero(_fitted(s, 40))) - 1  # it stops: the fit retries soon, then less often
+    assert list(gaps[:4]) == [1, 2, 4, MAX_SKIP] and set(gaps[4:]) == {MAX_SKIP}
 
 
 def test_wobble_video_corrects_every_shaking_frame_like_its_pairs() -> None:

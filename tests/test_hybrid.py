@@ -152,7 +152,7 @@ def test_cli_correct_with_hybrid_weights(tmp_path: Path, monkeypatch: pytest.Mon
     assert r.exit_code == 1 and "needs a weights file" in r.stderr
 
 
-@pytest.mark.parametrize("auto_method,expected", [("hybrid", "hybrid"), ("flow", "wobble")])
+@pytest.mark.parametrize("auto_method,expected", [("hybrid", "hybrid"), ("flow", "video")])
 def test_auto_picks_hybrid_only_when_its_metadata_says_so(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, auto_method: str, expected: str
 ) -> None:
@@ -160,8 +160,8 @@ def test_auto_picks_hybrid_only_when_its_metadata_says_so(
     _save(HybridNet(), tmp_path / HYBRID_WEIGHTS_NAME, auto_method=auto_method)
     monkeypatch.setenv(WEIGHTS_DIR_ENV, str(tmp_path))
     assert build_corrector("auto", device="cpu").name == expected
-    # The network is trained for a full readout only: auto falls back to wobble.
-    assert build_corrector("auto", readout=0.5).name == "wobble"
+    # The network is trained for a full readout only: auto falls back to video.
+    assert build_corrector("auto", readout=0.5).name == "video"
 
 
 def test_auto_with_hybrid_weights_runs_the_hybrid(tmp_path: Path) -> None:

@@ -84,7 +84,7 @@ def test_target_options_are_honoured_or_refused_in_one_line(name: str, options: 
 
 def test_auto_is_a_registered_method_and_unknown_names_list_the_choices() -> None:
     assert build_corrector("auto").name in METHODS
-    with pytest.raises(ValueError, match="choose one of: auto, flow, wobble, jello, accel, sunet, hybrid"):
+    with pytest.raises(ValueError, match="choose one of: auto, flow, wobble, jello, accel, video, sunet, hybrid"):
         build_corrector("magic")
     with pytest.raises(ValueError, match="unknown option"):
         build_corrector("flow", speed=3)

@@ -46,8 +46,8 @@ def test_auto_follows_the_model_card_and_sunet_says_when_flow_is_better(
     r = runner.invoke(app, ["correct", str(clip), "-o", str(tmp_path / "auto.mkv"), "--json", "-q"])
     assert r.exit_code == 0, r.output
     # Without a learned model that measured better, auto falls back to the flow method with
-    # the wobble motion model (the best measured, docs/flow-method.md).
-    assert json.loads(r.stdout)["method"] == ("sunet" if shipped["auto_method"] == "sunet" else "wobble")
+    # the video motion model (the best measured, docs/flow-method.md).
+    assert json.loads(r.stdout)["method"] == ("sunet" if shipped["auto_method"] == "sunet" else "video")
     r = runner.invoke(
         app, ["correct", str(clip), "-o", str(tmp_path / "sunet.mkv"), "--method", "sunet", "--json", "-q"]
     )
@@ -62,5 +62,5 @@ def test_auto_follows_the_model_card_and_sunet_says_when_flow_is_better(
 def test_weights_info_says_what_auto_really_runs(shipped: dict[str, str]) -> None:
     r = runner.invoke(app, ["weights", "info", str(SHIPPED)])
     assert r.exit_code == 0, r.output
-    expected = "sunet" if shipped["auto_method"] == "sunet" else "wobble"
+    expected = "sunet" if shipped["auto_method"] == "sunet" else "video"
     assert f"rsfix correct --method auto runs {expected}" in r.stdout

@@ -1,5 +1,6 @@
 """Methods that see a window of frames (``lookahead``): what the pipeline hands them, its
-memory, the ends of a stream, and ``accel``, which corrects acceleration from three frames."""
+memory, the ends of a stream, ``accel``, which corrects acceleration from three frames, ``video``
+(wobble's vibration fit, else accel) and ``jello``."""
 
 from __future__ import annotations
 
@@ -170,6 +171,36 @@ def test_accel_shares_each_pairs_flows_between_windows(pan_turn: dict, monkeypat
     out = list(correct_frames(pan_turn["rs"], build_corrector("accel", readout=0.8)))
     # 8 frames, 7 pairs: each pair's flows once (frames 0 and 1 share the pair (0, 1) too).
     assert len(out) == 8 and len(calls) == 7
+
+
+def test_video_is_accel_where_no_vibration_is_found(pan_turn: dict) -> None:
+    wobble = [c.image for c in correct_frames(pan_turn["rs"], build_corrector("wobble", readout=0.8))]
+    accel = [c.image for c in correct_frames(pan_turn["rs"], build_corrector("accel", readout=0.8))]
+    video = [c.image for c in correct_frames(pan_turn["rs"], build_corrector("video", readout=0.8))]
+    # A smooth pan: wobble's fit finds no vibration, so every frame with a successor takes the
+    # acceleration; the first and last frames are wobble's (here flow's) two-frame path.
+    assert all(np.array_equal(a, v) for a, v in zip(accel[1:-1], video[1:-1]))
+    assert np.array_equal(wobble[0], video[0]) and np.array_equal(wobble[-1], video[-1])
+
+
+def test_video_keeps_wobbles_correction_of_a_vibrating_camera() -> None:
+    import imageio.v3 as iio
+
+    root = Path(__file__).resolve().parents[1]
+    rs = list(iio.imread(root / "samples" / "rs_sample.mp4")[:6])
+    gs = list(iio.imread(root / "samples" / "gs_sample.mp4")[:6])
+    wobble = [c.image for c in correct_frames(rs, build_corrector("wobble", readout=1.0))]
+    video = [c.image for c in correct_frames(rs, build_corrector("video", readout=1.0))]
+    accel = [c.image for c in correct_frames(rs, build_corrector("accel", readout=1.0))]
+    # The sample vibrates at one frequency: every pair's fit finds it, so video is wobble exactly,
+    # and far better than the acceleration alone (a three-frame quadratic cannot follow it).
+    assert all(np.array_equal(w, v) for w, v in zip(wobble, video))
+
+    def mean_psnr(images: list[np.ndarray]) -> float:  # frames 1.., as `make demo` reports
+        pairs = zip(images[1:], gs[1:])
+        return float(np.mean([psnr(a.astype(np.float32) / 255, b.astype(np.float32) / 255) for a, b in pairs]))
+
+    assert mean_psnr(video) > mean_psnr(accel) + 3.0
 
 
 def test_accel_through_a_folder_and_a_pipe(tmp_path: Path) -> None:

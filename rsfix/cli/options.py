@@ -34,7 +34,7 @@ class Quality(str, Enum):
 
 def _method_help() -> str:
     names = ", ".join(n for n in METHODS)
-    return f"auto (the best measured for these options; today wobble) or one of {names}. See docs/cli.md."
+    return f"auto (the best measured for these options; today video) or one of {names}. See docs/cli.md."
 
 
 MethodOpt = Annotated[Method, typer.Option("--method", "-m", help=_method_help(), rich_help_panel=P_METHOD)]

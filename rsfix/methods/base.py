@@ -41,7 +41,7 @@ class Corrector(Protocol):
     """A rolling-shutter correction method (optical flow, SUNet, hybrid, ...).
 
     Attributes:
-        name: the registry's name of the method ("flow", "wobble", "sunet", "hybrid").
+        name: the registry's name of the method ("flow", "wobble", "video", "sunet", "hybrid", ...).
         device: where it computes (a ``torch.device`` or ``"cpu"``; ``str(device)`` names it).
         lookahead: frames after ``cur`` the method looks at (0: each output comes from its
             pair alone; ``accel`` declares 1). A method with a look-ahead also has

@@ -6,12 +6,13 @@ here, so they run the same thing.
     >>> corrector = rsfix.build_corrector("flow", readout=0.8)          # doctest: +SKIP
     >>> frames_out = list(rsfix.correct_frames(frames, corrector))       # doctest: +SKIP
 
-Names: ``auto``, ``flow``, ``wobble``, ``jello``, ``accel``, ``sunet``, ``hybrid`` (:data:`METHODS`). ``auto`` is
-the method that measured best for the options given: the network a weights file is for
-when one is given; else a shipped learned model whose metadata records that it measured
-better than the flow method (``auto_method``); else ``wobble``, the best without weights
-(docs/flow-method.md). Learned methods are trained for readout 1.0 and the first-scanline
-target, so ``auto`` with other values is ``wobble`` too.
+Names: ``auto``, ``flow``, ``wobble``, ``jello``, ``accel``, ``video``, ``sunet``, ``hybrid``
+(:data:`METHODS`). ``auto`` is the method that measured best for the options given: the
+network a weights file is for when one is given; else a shipped learned model whose metadata
+records that it measured better than the flow method (``auto_method``); else ``video``, the
+best without weights
+(docs/flow-method.md, "The video motion model"). Learned methods are trained for readout 1.0
+and the first-scanline target, so ``auto`` with other values is ``video`` too.
 
 Shipped weights and their metadata: :mod:`rsfix.methods.weights` (re-exported here).
 
@@ -116,9 +117,10 @@ def resolve(name: str, options: MethodOptions = MethodOptions()) -> tuple[str, M
         hybrid = shipped_file(HYBRID_WEIGHTS_NAME)
         if _preferred(hybrid, "hybrid"):
             return "hybrid", replace(options, weights=hybrid)
-    # The best measured without a learned model (docs/flow-method.md, "The wobble motion
-    # model"): identical to flow on steady motion, far better under vibration.
-    return "wobble", options
+    # The best measured without a learned model (docs/flow-method.md, "The video motion
+    # model"): wobble's vibration fit where it finds vibration (the bundled sample: +10 dB over
+    # flow), accel's acceleration elsewhere (+0.0-0.8 dB on realistic pans, walks and cars).
+    return "video", options
 
 
 def build_corrector(name: str = AUTO, **options: Any) -> "Corrector":
@@ -239,6 +241,11 @@ METHODS: dict[str, MethodInfo] = {
             "accel",
             "flow with the acceleration a three-frame window shows (pans that slow, sway, bumps)",
             _flow_builder("accel"),
+        ),
+        MethodInfo(
+            "video",
+            "wobble's vibration fit where it finds vibration, accel's three-frame acceleration elsewhere",
+            _flow_builder("video"),
         ),
         MethodInfo(
             "sunet",

@@ -1,4 +1,4 @@
-"""The flow methods as a :class:`rsfix.methods.base.Corrector`: ``flow``, ``wobble``, ``accel`` and ``jello``.
+"""The flow methods as :class:`rsfix.methods.base.Corrector`: ``flow``, ``wobble``, ``accel``, ``video``, ``jello``.
 
 ``flow`` and ``wobble`` correct each frame from its pair (prev, cur). ``accel`` sees a window
 of three frames (prev, cur, next; ``lookahead`` 1) and adds the acceleration they show
@@ -8,6 +8,10 @@ flows of a pair are computed once: consecutive windows share a pair, as do a vid
 and 1 (both come from the pair (0, 1)) for every flow method, and the corrector keeps the
 flows of the last ``FLOW_CACHE`` pairs, keyed by the frame objects it is given (and a sample
 of their pixels, so that a buffer refilled in place is not mistaken for the frame it held).
+
+``video`` (the default) is ``wobble`` on the pairs where its vibration fit finds vibration and
+``accel`` on the others; without a next frame (a video's last frame, a two-frame input) it is
+``wobble``.
 
 ``jello`` sees a window of up to 24 pairs before the frame and 16 frames after it
 (:mod:`rsfix.methods.flow.jello`); the band observations of each pair are computed once
@@ -56,9 +60,9 @@ def _fingerprint(frame: np.ndarray) -> bytes:
 class FlowCorrector:
     """The flow method as a :class:`rsfix.methods.base.Corrector` (one DIS estimator reused).
 
-    ``name`` is ``cfg.method_name``: "flow", or the motion model's ("wobble", "accel", "jello").
+    ``name`` is ``cfg.method_name``: "flow", or the motion model's ("wobble", "accel", "video", "jello").
     It runs on the CPU (OpenCV). ``lookahead`` (frames after the corrected one that
-    :meth:`correct_window` takes) is 1 for ``accel``, 16 for ``jello``, else 0.
+    :meth:`correct_window` takes) is 1 for ``accel`` and ``video``, 16 for ``jello``, else 0.
     """
 
     frame_dtype = np.uint8
@@ -67,7 +71,7 @@ class FlowCorrector:
     def __init__(self, cfg: FlowMethodConfig = FlowMethodConfig()) -> None:
         self.cfg = cfg
         self.name = cfg.method_name
-        self.lookahead = {"accel": 1, "jello": LOOKAHEAD}.get(cfg.motion, 0)
+        self.lookahead = {"accel": 1, "video": 1, "jello": LOOKAHEAD}.get(cfg.motion, 0)
         self._dis = dis_for(cfg)
         # (id a, id b) -> (a, b, their fingerprints, flows): the frames are kept with their flows,
         # so their ids cannot be reused by other arrays while cached.
@@ -94,7 +98,9 @@ class FlowCorrector:
                 f"up to {PAIRS_BEFORE} pairs before the frame and {LOOKAHEAD} frames after it; "
                 f"windows of fewer than {MIN_PAIRS} pairs use wobble's two-frame path"
             )
-        if self.cfg.motion == "wobble":
+        if self.cfg.motion == "video":
+            out["window"] = "previous, current and next frame; the first and last frames use wobble's two-frame path"
+        if self.cfg.motion in ("wobble", "video"):
             out["vibration_fit"] = "every pair while vibration is found; else about one pair in nine"
         return out
 
@@ -103,9 +109,9 @@ class FlowCorrector:
     ) -> list[Correction]:
         """Correct N pairs of HxWx3 uint8 RGB top-to-bottom frames; flows only if ``want_flow``.
 
-        For ``accel`` this is its two-frame path (no next frame): the ``flow`` method. ``jello``
-        uses the pairs of the same video it has seen (a video's last frames), else its
-        two-frame path, ``wobble``.
+        For ``accel`` this is its two-frame path (no next frame): the ``flow`` method; for
+        ``video``, ``wobble``. ``jello`` uses the pairs of the same video it has seen (a video's
+        last frames), else its two-frame path, ``wobble``.
         """
         if len(prev) != len(cur):
             raise ValueError(f"got {len(prev)} previous frames but {len(cur)} current frames")
@@ -121,7 +127,7 @@ class FlowCorrector:
 
     def correct_first(self, first: np.ndarray, second: np.ndarray, want_flow: bool = False) -> Correction:
         """The GS frame at the target scanline of ``first`` (a video's frame 0), from the pair (first, second)."""
-        motion = {"accel": "constant", "jello": "wobble"}.get(self.cfg.motion, self.cfg.motion)
+        motion = {"accel": "constant", "jello": "wobble", "video": "wobble"}.get(self.cfg.motion, self.cfg.motion)
         cfg = dataclasses.replace(self.cfg, target_frame=0, motion=motion)
         return self._correct(first, second, (), want_flow, cfg)
 
@@ -169,17 +175,31 @@ class FlowCorrector:
                     extra = vibration_extra(traj, i, *before.full(), cfg.readout, tau, cfg.focal_px)
                 else:
                     cfg = dataclasses.replace(cfg, motion="constant")
-        if cfg.motion == "wobble":
-            if self._last is None or self._last[0] is not prev or self._last[1] != _fingerprint(prev):
-                self._schedule = VibrationSchedule()
-            self._last = (cur, _fingerprint(cur))
-            if self._schedule.take():
-                extra = motion_extra(cfg, *before.full(), before.grey, cfg.readout, tau)
-                self._schedule.record(extra is not None)
+        if cfg.motion in ("wobble", "video"):
+            extra = self._vibration(prev, cur, before, cfg, tau)
+            if extra is None and cfg.motion == "video" and ahead:
+                # No vibration found here (or not fitted): the acceleration the next frame shows.
+                # Without a next frame (a video's last, a two-frame input) this is wobble.
+                extra = window_extra(before, self._pair_flows(cur, ahead[0]), cfg.readout, tau, cfg.consistency_px)
             if extra is None:  # no vibration found, or this pair not fitted: constant velocity
                 cfg = dataclasses.replace(cfg, motion="constant")
         r = run_flow_method(prev, cur, cfg, self._dis, want_flow=want_flow, flows=before, extra=extra)
         return Correction(image=r.image, flow_prev=r.flow_prev, flow_cur=r.flow_cur)
+
+    def _vibration(
+        self, prev: np.ndarray, cur: np.ndarray, flows: PairFlows, cfg: FlowMethodConfig, tau: float
+    ) -> list[np.ndarray] | None:
+        """``wobble``'s correction of the pair (prev, cur) (per frame an HxWx2 float32 displacement,
+        :func:`rsfix.methods.flow.method.motion_extra`) on the pairs the schedule picks; None on the
+        others and where the fit finds no vibration."""
+        if self._last is None or self._last[0] is not prev or self._last[1] != _fingerprint(prev):
+            self._schedule = VibrationSchedule()
+        self._last = (cur, _fingerprint(cur))
+        if not self._schedule.take():
+            return None
+        extra = motion_extra(dataclasses.replace(cfg, motion="wobble"), *flows.full(), flows.grey, cfg.readout, tau)
+        self._schedule.record(extra is not None)
+        return extra
 
 
 __all__ = ["FlowCorrector"]

@@ -40,7 +40,8 @@ Measured (``benchmarks/video_motion.py --seed 4000``, fresh realistic clips, 32 
 640x480, readout told; docs/flow-method.md has the table): drones +0.55 dB over ``flow``
 (residual 1.98 -> 1.29 px), walks and pans +0.03-0.04, cars -0.26 (one clip -0.69: a pitch
 pair at 0.18 and 0.86 cycles per frame, aliases of each other, taken as vibration); the
-bundled sample 30.8 dB against ``wobble``'s 32.6, so ``wobble`` stays the default.
+bundled sample 30.8 dB against ``wobble``'s 32.6, so it is not the default (``video``, which keeps
+``wobble``'s fit, is).
 """
 
 from __future__ import annotations

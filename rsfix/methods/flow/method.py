@@ -40,7 +40,7 @@ from rsfix.methods.flow.warp import WORK_SCALE, fuse_frames, warp_frames
 from rsfix.methods.flow.wobble import fit_wobble, wobble_extra
 
 MIN_SIZE = 8  # smaller frames carry too little texture for any flow
-MOTION_MODELS = ("constant", "wobble", "accel", "jello")
+MOTION_MODELS = ("constant", "wobble", "accel", "jello", "video")
 MODEL_GRID = 256  # longest side of the grid the wobble correction is evaluated on
 
 
@@ -69,7 +69,9 @@ class FlowMethodConfig:
             corrector declares a look-ahead of one frame), or ``jello``: one rotation
             trajectory with several vibration frequencies across a window of pairs
             (:mod:`rsfix.methods.flow.jello`; through :class:`FlowCorrector` only, which
-            holds the window; a lone pair is corrected as ``wobble``).
+            holds the window; a lone pair is corrected as ``wobble``), or ``video``:
+            ``wobble``'s fit where it finds vibration, else ``accel`` (through
+            :class:`FlowCorrector`; a lone pair is corrected as ``wobble``; the default).
         focal_px: focal length in pixels for ``wobble`` (None: the frame width).
         finest_scale: DIS finest pyramid level (0 = full resolution, 1 = half, ...; None:
             the preset's own, 2 for ``ultrafast``/``fast``, i.e. the flow is estimated on a
@@ -139,12 +141,13 @@ class FlowMethodConfig:
         if name not in QUALITY_PRESETS:
             raise ValueError(f"unknown quality preset {name!r}; choose one of: {', '.join(QUALITY_PRESETS)}")
         # jello falls back to wobble (two-frame inputs, a video's first frames): the same flows.
-        motion = {"var_iters": None} if overrides.get("motion", "constant") in ("wobble", "jello") else {}
+        motion = {"var_iters": None} if overrides.get("motion", "constant") in ("wobble", "jello", "video") else {}
         return cls(**{**QUALITY_PRESETS[name], **motion, **overrides})
 
     @property
     def method_name(self) -> str:
-        """The CLI's name of this configuration's method: "flow", or the motion model's ("wobble", "accel", "jello")."""
+        """The CLI's name of this configuration's method: "flow", or the motion model's ("wobble",
+        "accel", "jello", "video")."""
         return "flow" if self.motion == "constant" else self.motion
 
 
@@ -237,9 +240,9 @@ def motion_extra(
     (full-resolution pixels), fitted on the full-resolution flows and evaluated on a coarser
     grid (the correction is smooth).
     """
-    if cfg.motion not in ("wobble", "jello"):
+    if cfg.motion not in ("wobble", "jello", "video"):
         return None  # constant velocity; accel needs a third frame (its window gives ``extra``)
-    # jello without its window (a lone pair): the pair's own fit, as wobble.
+    # jello or video without its window (a lone pair): the pair's own fit, as wobble.
     h, w = f01.shape[:2]
     grid = pixel_grid(h, w)
     fit = fit_wobble(f01, f10, grey, gamma, cfg.focal_px, fb=(fb_error(f01, f10, grid), fb_error(f10, f01, grid)))
@@ -330,7 +333,7 @@ def run_flow_method(
     t0 = time.perf_counter()
     flows = estimate_flows(prev, cur, cfg, dis) if flows is None else flows
     t_flow = time.perf_counter()
-    if extra is None and cfg.motion in ("wobble", "jello"):
+    if extra is None and cfg.motion in ("wobble", "jello", "video"):
         # The motion model was fitted and tuned on the raw full-resolution DIS flows.
         extra = motion_extra(cfg, *flows.full(), flows.grey, gamma, tau)
     t1 = time.perf_counter()

@@ -106,18 +106,23 @@ class VibrationSchedule:
 
     Every pair while the fit finds vibration. After a pair without, the next 1, then 2, 4 and at
     most ``MAX_SKIP`` pairs are not fitted: they get constant velocity, which is what a fit that
-    finds no vibration gives them too. Footage without vibration is therefore fitted on about
-    one pair in ``MAX_SKIP + 1`` (its output is the same), and vibration that starts mid-clip
-    is taken up within ``MAX_SKIP`` pairs (0.27 s at 30 fps). Two-frame inputs are always fitted.
+    finds no vibration gives them too. Until the fit has found vibration once, a pair without
+    leaves out ``MAX_SKIP`` pairs at once: the short gaps only retry soon after vibration was
+    seen (a lull, a fit that missed it), and at a video's start they fitted 7 of 32 pairs
+    instead of 4. Footage without vibration is therefore fitted on about one pair in
+    ``MAX_SKIP + 1`` (its output is the same), and vibration that starts mid-clip is taken up
+    within ``MAX_SKIP`` pairs (0.27 s at 30 fps). Two-frame inputs are always fitted.
 
     Attributes:
         skip: pairs still to leave out before the next fit.
         backoff: the last gap left out, in pairs (0 after a pair with vibration); the next
             pair without vibration doubles it, up to ``MAX_SKIP``.
+        seen: whether a fit has found vibration yet.
     """
 
     skip: int = 0
     backoff: int = 0
+    seen: bool = False
 
     def take(self) -> bool:
         """Whether the next pair is fitted (and count it)."""
@@ -128,7 +133,11 @@ class VibrationSchedule:
 
     def record(self, found: bool) -> None:
         """The outcome of a fit: vibration found (fit every pair) or not (leave the next gap out)."""
-        self.backoff = 0 if found else min(MAX_SKIP, max(1, 2 * self.backoff))
+        self.seen = self.seen or found
+        if found:
+            self.backoff = 0
+        else:
+            self.backoff = min(MAX_SKIP, max(1, 2 * self.backoff)) if self.seen else MAX_SKIP
         self.skip = self.backoff
 
 
