@@ -203,7 +203,8 @@ def test_video_keeps_wobbles_correction_of_a_vibrating_camera() -> None:
     assert mean_psnr(video) > mean_psnr(accel) + 3.0
 
 
-def test_accel_through_a_folder_and_a_pipe(tmp_path: Path) -> None:
+@pytest.mark.parametrize("method", ["accel", "video"])
+def test_window_methods_through_a_folder_and_a_pipe(tmp_path: Path, method: str) -> None:
     src = tmp_path / "seq"
     src.mkdir()
     rng = np.random.default_rng(0)
@@ -212,7 +213,7 @@ def test_accel_through_a_folder_and_a_pipe(tmp_path: Path) -> None:
         cv2.imwrite(str(src / f"f{i}.png"), np.roll(base, 2 * i + i * i // 2, axis=1).astype(np.uint8))
     out = tmp_path / "fixed"
     p = subprocess.run(
-        [*RSFIX, "frames", str(src), "-o", str(out), "--method", "accel", "--readout", "0.8", "-q"],
+        [*RSFIX, "frames", str(src), "-o", str(out), "--method", method, "--readout", "0.8", "-q"],
         capture_output=True,
         env=ENV,
         timeout=120,
@@ -221,7 +222,7 @@ def test_accel_through_a_folder_and_a_pipe(tmp_path: Path) -> None:
     assert sorted(x.name for x in out.iterdir() if not x.name.startswith(".")) == [f"f{i}.png" for i in range(5)]
     clip = make_clip(tmp_path / "in.mkv", size="64x48", frames=6, source="mandelbrot")
     p = subprocess.run(
-        [*RSFIX, "correct", "-", "-o", "-", "--method", "accel", "--readout", "0.8", "-q"],
+        [*RSFIX, "correct", "-", "-o", "-", "--method", method, "--readout", "0.8", "-q"],
         input=clip.read_bytes(),
         capture_output=True,
         env=ENV,
