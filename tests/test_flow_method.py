@@ -14,6 +14,7 @@ from skimage.metrics import peak_signal_noise_ratio
 from rsfix.data.synth import SynthConfig, render_pair
 from rsfix.methods.base import Correction
 from rsfix.methods.flow import FlowCorrector, FlowMethodConfig, correct_pair_flow, run_flow_method
+from rsfix.methods.flow.wobble import MAX_SKIP, VibrationSchedule
 
 W, H = 160, 120
 
@@ -247,7 +248,7 @@ def test_wobble_model_leaves_steady_motion_to_constant_velocity(rotation_pairs: 
         assert np.array_equal(plain.image, wobble.image)
 
 
-def _fitted(s: "VibrationSchedule", pairs: int) -> list[bool]:  # noqa: F821
+def _fitted(s: VibrationSchedule, pairs: int) -> list[bool]:
     """Which of the next ``pairs`` pairs the schedule fits, every fit finding nothing."""
     fitted = []
     for _ in range(pairs):
@@ -261,8 +262,6 @@ def test_vibration_schedule_fits_every_shaking_pair_and_backs_off_on_steady_foot
     """Steady footage from the start: a fit that finds nothing leaves out MAX_SKIP pairs. A
     pair with vibration brings back a fit on every pair, so vibration that starts mid-clip is
     taken up within MAX_SKIP pairs; once it stops, the gaps grow 1, 2, 4, then MAX_SKIP."""
-    from rsfix.methods.flow.wobble import MAX_SKIP, VibrationSchedule
-
     s = VibrationSchedule()
     fitted = _fitted(s, 40)
     assert fitted[0] and set(np.diff(np.flatnonzero(fitted)) - 1) == {MAX_SKIP}

@@ -10,9 +10,9 @@ Names: ``auto``, ``flow``, ``wobble``, ``jello``, ``accel``, ``video``, ``sunet`
 (:data:`METHODS`). ``auto`` is the method that measured best for the options given: the
 network a weights file is for when one is given; else a shipped learned model whose metadata
 records that it measured better than the flow method (``auto_method``); else ``video``, the
-best without weights
-(docs/flow-method.md, "The video motion model"). Learned methods are trained for readout 1.0
-and the first-scanline target, so ``auto`` with other values is ``video`` too.
+best without weights (docs/flow-method.md, "The video motion model"). Learned methods are
+trained for readout 1.0 and the first-scanline target, so ``auto`` with other values is
+``video`` too.
 
 Shipped weights and their metadata: :mod:`rsfix.methods.weights` (re-exported here).
 

@@ -140,7 +140,7 @@ class FlowMethodConfig:
         """
         if name not in QUALITY_PRESETS:
             raise ValueError(f"unknown quality preset {name!r}; choose one of: {', '.join(QUALITY_PRESETS)}")
-        # jello falls back to wobble (two-frame inputs, a video's first frames): the same flows.
+        # jello and video fall back to wobble (two-frame inputs, a video's first frames): the same flows.
         motion = {"var_iters": None} if overrides.get("motion", "constant") in ("wobble", "jello", "video") else {}
         return cls(**{**QUALITY_PRESETS[name], **motion, **overrides})
 

@@ -264,7 +264,7 @@ def band_rotations(
     wt = valid
     jac_t = jac.transpose(0, 2, 1)  # [B, 3, 2N]
     for _ in range(5):
-        # The weighted normal equations as batched matrix products (einsum was 5x slower here).
+        # The weighted normal equations as batched matrix products (einsum took about twice as long).
         jw = jac_t * wt[:, None, :]
         a = jw @ jac + 1e-6 * np.eye(3)
         delta = np.linalg.solve(a, jw @ obs[..., None])[..., 0]
