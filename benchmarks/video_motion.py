@@ -1,4 +1,4 @@
-"""Video motion models on whole realistic clips: PSNR and frames/s of ``flow``, ``wobble`` and ``accel``.
+"""Video motion models on whole realistic clips: PSNR and frames/s of ``flow``, ``wobble``, ``accel``, ``video``.
 
 Clips come from :func:`rsfix.data.trajectories.render_clip` (realistic scenes with parallax,
 capture degradations, training textures; kinds ``walk``, ``pan_turn``, ``car``, ``drone``), at
@@ -64,7 +64,7 @@ def score_clip(clip: dict, method: str, gamma: float) -> dict[str, float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_clip_arguments(ap, frames=20, seed=3000)
-    ap.add_argument("--methods", nargs="+", default=["flow", "wobble", "accel"])
+    ap.add_argument("--methods", nargs="+", default=["flow", "wobble", "accel", "video"])
     args = ap.parse_args()
     print(f"{cpu_model()}; {args.frames} frames of {args.width}x{args.height} per clip")
     table: dict[str, dict[str, list[dict[str, float]]]] = {}
