@@ -163,9 +163,7 @@ class FlowCorrector:
         before = self._pair_flows(prev, cur)
         extra = None
         tau = target_time(cfg.target, cfg.readout, cfg.target_frame)
-        if cfg.motion == "accel" and ahead:
-            extra = window_extra(before, self._pair_flows(cur, ahead[0]), cfg.readout, tau, cfg.consistency_px)
-        elif cfg.motion == "jello":
+        if cfg.motion == "jello":
             pairs, i = self._chain.window([prev, cur, *ahead])
             if len(pairs) < MIN_PAIRS:
                 cfg = dataclasses.replace(cfg, motion="wobble")  # too few pairs: the two-frame path
@@ -173,16 +171,14 @@ class FlowCorrector:
                 traj = fit_trajectory(pairs, cfg.readout)
                 if traj.vibrates:
                     extra = vibration_extra(traj, i, *before.full(), cfg.readout, tau, cfg.focal_px)
-                else:
-                    cfg = dataclasses.replace(cfg, motion="constant")
         if cfg.motion in ("wobble", "video"):
             extra = self._vibration(prev, cur, before, cfg, tau)
-            if extra is None and cfg.motion == "video" and ahead:
-                # No vibration found here (or not fitted): the acceleration the next frame shows.
-                # Without a next frame (a video's last, a two-frame input) this is wobble.
-                extra = window_extra(before, self._pair_flows(cur, ahead[0]), cfg.readout, tau, cfg.consistency_px)
-            if extra is None:  # no vibration found, or this pair not fitted: constant velocity
-                cfg = dataclasses.replace(cfg, motion="constant")
+        if extra is None and cfg.motion in ("accel", "video") and ahead:
+            # video: no vibration found here (or not fitted), so the acceleration the next frame
+            # shows. Without a next frame (a video's last, a two-frame input) this is wobble.
+            extra = window_extra(before, self._pair_flows(cur, ahead[0]), cfg.readout, tau, cfg.consistency_px)
+        if extra is None:  # nothing found or fitted, or no window: constant velocity
+            cfg = dataclasses.replace(cfg, motion="constant")
         r = run_flow_method(prev, cur, cfg, self._dis, want_flow=want_flow, flows=before, extra=extra)
         return Correction(image=r.image, flow_prev=r.flow_prev, flow_cur=r.flow_cur)
 
@@ -197,7 +193,7 @@ class FlowCorrector:
         self._last = (cur, _fingerprint(cur))
         if not self._schedule.take():
             return None
-        extra = motion_extra(dataclasses.replace(cfg, motion="wobble"), *flows.full(), flows.grey, cfg.readout, tau)
+        extra = motion_extra(cfg, *flows.full(), flows.grey, cfg.readout, tau)
         self._schedule.record(extra is not None)
         return extra
 
