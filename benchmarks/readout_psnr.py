@@ -6,7 +6,7 @@ capture degradations, validation textures; kinds ``walk``, ``pan_turn``, ``car``
 a readout drawn from 0.45-0.95 per clip. The readout is estimated from the clip's frames with
 :func:`rsfix.methods.flow.readout.estimate_readout` (what a pipe or an image folder gets; a
 file of at most 144 frames gets the same frames at the same work size) and resolved as the
-correction resolves it: the value, else the largest alias, else 1.0. Every output frame is
+correction resolves it (:func:`rsfix.methods.readout.correction_readout`). Every output frame is
 scored against the simulator's global-shutter frame at its first scanline (PSNR over the
 recoverable-pixel mask), through the streaming pipeline. Columns:
 
@@ -37,18 +37,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import add_clip_arguments, clip_plan, cpu_model, mean_psnr, to_u8  # noqa: E402
 
 from rsfix.data.trajectories import render_clip  # noqa: E402
-from rsfix.methods.flow.readout import ReadoutEstimate, estimate_readout  # noqa: E402
+from rsfix.methods.flow.readout import estimate_readout  # noqa: E402
+from rsfix.methods.readout import correction_readout  # noqa: E402
 from rsfix.methods.registry import build_corrector  # noqa: E402
 from rsfix.pipeline.stream import correct_frames  # noqa: E402
 
 COLUMNS = ("as is", "default", "flow 1.0", "flow auto", "flow told")
-
-
-def resolved(est: ReadoutEstimate) -> float:
-    """The readout the correction uses for an estimate: its value, else its largest alias, else 1.0."""
-    if est.value is not None:
-        return float(est.value)
-    return float(max(est.alternatives)) if est.alternatives else 1.0
 
 
 def corrected(frames: list[np.ndarray], method: str, readout: float) -> list[np.ndarray]:
@@ -65,7 +59,7 @@ def main() -> None:
         clip = render_clip(seed, kind, args.frames, width=args.width, height=args.height, gamma=gamma, textures="val")
         frames, truth, masks = [to_u8(x) for x in clip["rs"]], [to_u8(x) for x in clip["gs_f"]], list(clip["mask"])
         est = estimate_readout(frames)
-        used = resolved(est)
+        used = correction_readout(est)[0]
         row = {
             "truth": gamma,
             "used": used,

@@ -54,6 +54,27 @@ def test_single_pair_cannot_tell() -> None:
     assert est.value is None and "2 frames" in est.reason
 
 
+def test_cannot_tell_corrects_with_the_largest_readout_the_footage_still_fits() -> None:
+    """"Cannot tell" falls back to 1.0 only where the footage fits 1.0: footage that fits readouts
+    up to 0.65 only is corrected with 0.65, and the note says why; every other answer is kept."""
+    from rsfix.methods.flow.readout import ReadoutEstimate
+    from rsfix.methods.readout import FALLBACK, ReadoutSpec, resolve_readout
+
+    def resolved(est: ReadoutEstimate):
+        return resolve_readout(ReadoutSpec(auto=True), [], 30.0, estimate=lambda: (est, "the whole clip"))
+
+    low = resolved(ReadoutEstimate(None, (0.05, 0.65), "cannot tell: readouts from 0.05 to 0.65 ..."))
+    assert (low.value, low.source, low.interval) == (0.65, "fallback", (0.05, 0.65))
+    assert any("0.65 (21.7 ms), the largest readout it fits, not 1" in n for n in low.notes), low.notes
+    flat = resolved(ReadoutEstimate(None, (0.0, 1.0), "cannot tell: the camera moves smoothly"))
+    assert (flat.value, flat.source) == (FALLBACK, "fallback")
+    assert any(f"using {FALLBACK:g} of the frame period" in n for n in flat.notes), flat.notes
+    aliases = resolved(ReadoutEstimate(None, (0.3, 0.7), "cannot tell which", (0.31, 0.68)))
+    assert (aliases.value, aliases.source) == (0.68, "estimate")
+    value = resolved(ReadoutEstimate(0.55, (0.5, 0.6), "readout 0.55"))
+    assert (value.value, value.source) == (0.55, "estimate")
+
+
 def test_rejects_bad_input() -> None:
     good = np.zeros((64, 64, 3), np.uint8)
     with pytest.raises(ValueError):

@@ -59,8 +59,9 @@ ReadoutOpt = Annotated[
     str,
     typer.Option(
         "--readout",
-        help="Sensor readout time: auto (default: estimated from the first 60 frames; 1 with a note where the motion "
-        "cannot tell), a fraction of the frame period (0-1), or milliseconds (24ms). Flow methods; SUNet keeps 1.0.",
+        help="Sensor readout time: auto (default: a profile saved with rsfix readout --save, else estimated from a "
+        "whole file or a pipe's first 60 frames; where the motion cannot tell, 1 or the largest readout the footage "
+        "fits, with a note), a fraction of the frame period (0-1), or milliseconds (24ms). Flow methods; SUNet keeps 1.0.",
         rich_help_panel=P_METHOD,
     ),
 ]

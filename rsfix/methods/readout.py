@@ -91,6 +91,24 @@ class Resolution:
         }
 
 
+def correction_readout(est: "ReadoutEstimate") -> tuple[float, str]:
+    """The readout a correction uses for an estimate, and its source (one of :data:`SOURCES`).
+
+    The estimate's value; else, for a one-frequency shake's aliases (each explains the video
+    exactly), the largest, the slowest shake ("estimate"); else :data:`FALLBACK` ("fallback"),
+    clamped into the interval the footage still fits. Where it fits readouts up to 0.65 only,
+    1.0 would contradict the footage, and the interval's upper end is nearer any truth inside it
+    (and was nearer the truth on all three such clips of 56 realistic ones: truths 0.59 / 0.68 /
+    0.73 for upper ends 0.70 / 0.45 / 0.65, the last two where tremor misled the shake fit;
+    docs/flow-method.md). Two-frame inputs and steady motion fit every readout: 1.0 stays.
+    """
+    if est.value is not None:
+        return float(est.value), "estimate"
+    if est.alternatives:
+        return float(max(est.alternatives)), "estimate"
+    return float(min(FALLBACK, est.interval[1])), "fallback"
+
+
 def resolve_readout(
     spec: ReadoutSpec,
     frames: Sequence[np.ndarray],
@@ -139,21 +157,24 @@ def resolve_readout(
         basis = f"the first {len(frames)} frames (a pipe is read once; a file is estimated from the whole clip)"
     else:
         return Resolution(FALLBACK, "fallback", None, camera, tuple(notes))
+    value, source = correction_readout(est)
     if est.value is None and est.alternatives:
-        # A one-frequency shake: each alias explains the video exactly; the correction needs one
-        # number and takes the slowest shake's (the largest readout), saying so.
-        value = max(est.alternatives)
         notes.append(
             f"readout: {est.reason}; from {basis}; correcting with {value:.2f} ({value * period_ms:.1f} ms), "
             "the slowest shake that explains it; set --readout R or NNms if you know it"
         )
-        return Resolution(value, "estimate", est.interval, camera, tuple(notes))
+        return Resolution(value, source, est.interval, camera, tuple(notes))
     if est.value is None:
+        using = (
+            f"using {FALLBACK:g} of the frame period"
+            if value == FALLBACK
+            else f"using {value:.2f} ({value * period_ms:.1f} ms), the largest readout it fits, not {FALLBACK:g}"
+        )
         notes.append(
-            f"readout: {est.reason}; from {basis}; using {FALLBACK:g} of the frame period "
+            f"readout: {est.reason}; from {basis}; {using} "
             "(set --readout R or NNms, or measure it once with rsfix readout --save)"
         )
-        return Resolution(FALLBACK, "fallback", est.interval, camera, tuple(notes))
+        return Resolution(value, source, est.interval, camera, tuple(notes))
     about = "about " if est.approximate else ""
     notes.append(
         f"readout estimated from {basis}: {about}{est.value:.2f} of the frame period ({est.value * period_ms:.1f} ms), "
