@@ -204,13 +204,15 @@ def run_real(args: argparse.Namespace) -> None:
 
 def run_trajectories(args: argparse.Namespace) -> None:
     """Realistic whole clips (``rsfix.data.trajectories``: parallax, degradations), one table row per kind."""
-    from rsfix.data.trajectories import KINDS as TRAJ
     from rsfix.data.trajectories import render_clip
+
+    # The documented tables' kinds in their order: each clip's seed and readout follow from it.
+    kinds = ("walk", "pan_turn", "car", "drone", "steady")
 
     rng = np.random.default_rng(args.seed)
     rows: dict[str, list[tuple[float, object]]] = {}
     for i in range(args.trajectory_clips):
-        for j, kind in enumerate(TRAJ):
+        for j, kind in enumerate(kinds):
             gamma = float(np.round(rng.uniform(0.45, 0.95), 3))
             seed = args.seed * 1000 + i * 10 + j
             frames = list(

@@ -55,7 +55,7 @@ def test_single_pair_cannot_tell() -> None:
 
 
 def test_cannot_tell_corrects_with_the_largest_readout_the_footage_still_fits() -> None:
-    """"Cannot tell" falls back to 1.0 only where the footage fits 1.0: footage that fits readouts
+    """A "cannot tell" falls back to 1.0 only where the footage fits 1.0: footage that fits readouts
     up to 0.65 only is corrected with 0.65, and the note says why; every other answer is kept."""
     from rsfix.methods.flow.readout import ReadoutEstimate
     from rsfix.methods.readout import FALLBACK, ReadoutSpec, resolve_readout

@@ -203,6 +203,57 @@ def test_video_keeps_wobbles_correction_of_a_vibrating_camera() -> None:
     assert mean_psnr(video) > mean_psnr(accel) + 3.0
 
 
+def _shaking(freqs: tuple[tuple[float, float, float], ...]) -> list[np.ndarray]:
+    """Five 320x240 frames (readout 0.7) of a pan over planes shaking 0.3 deg per sinusoid, of
+    ``freqs`` (per sinusoid its frequency on each axis, cycles per frame period)."""
+    from rsfix.data.synth import Motion, SynthConfig, render_rs_frames
+
+    motion = Motion(
+        omega=(0.004, -0.012, 0.008),
+        velocity=(0.0, 0.0, 0.0),
+        shake_amp=tuple((float(np.deg2rad(0.3)),) * 3 for _ in freqs),
+        shake_freq=freqs,
+        shake_phase=((0.3, 1.2, 2.0), (2.5, 0.7, 4.1))[: len(freqs)],
+    )
+    return render_rs_frames(3, SynthConfig(width=320, height=240, gamma=0.7, scene="planes", textures="val"), 5, motion)
+
+
+METHODS = ("flow", "wobble", "accel", "video")
+
+
+def test_video_takes_only_a_vibration_that_goes_on_into_the_next_pair() -> None:
+    """One sinusoid fitted to a pair of a two-frequency shake fits that pair (wobble takes it) but
+    not the next one; fitted to a one-frequency shake it goes on (the first pair's fit is at the
+    wrong frequency, 1.87 for 2.2, and does not). Video keeps constant velocity where a fit does
+    not go on."""
+    from rsfix.methods.flow.flows import dis_for, estimate_flows, fb_error
+    from rsfix.methods.flow.geometry import pixel_grid
+    from rsfix.methods.flow.method import FlowMethodConfig
+    from rsfix.methods.flow.wobble import continues, fit_wobble
+
+    cfg, grid = FlowMethodConfig(readout=0.7), pixel_grid(240, 320)
+
+    def verdicts(frames: list[np.ndarray]) -> list[bool | None]:
+        """Per pair with a successor: None (no vibration fitted), else whether it goes on."""
+        pairs = [estimate_flows(a, b, cfg, dis_for(cfg)) for a, b in zip(frames, frames[1:])]
+        fb = [(fb_error(*p.full(), grid), fb_error(*p.full()[::-1], grid)) for p in pairs]
+        out: list[bool | None] = []
+        for k in range(len(pairs) - 1):
+            fit = fit_wobble(*pairs[k].full(), pairs[k].grey, 0.7, fb=fb[k])
+            out.append(continues(fit, *pairs[k + 1].full(), 0.7, fb=fb[k + 1]) if fit.freq else None)
+        return out
+
+    two = _shaking(((1.4, 1.54, 1.26), (2.3, 2.185, 2.415)))  # two frequencies per axis, as a drone
+    assert verdicts(two)[:2] == [False, False]  # fitted, and neither goes on
+    assert verdicts(_shaking(((2.2, 2.2, 2.2),)))[1:] == [True, True]  # one motor
+    out = {m: [c.image for c in correct_frames(two, build_corrector(m, readout=0.7))] for m in METHODS}
+    # Frame 1 (pair 0) shakes in a way one sinusoid does not follow: constant velocity (a
+    # three-frame quadratic would alias the shake), not wobble's fit. With no vibration found
+    # that goes on, the schedule leaves the next pairs unfitted: the acceleration.
+    assert np.array_equal(out["flow"][1], out["video"][1]) and not np.array_equal(out["wobble"][1], out["video"][1])
+    assert all(np.array_equal(a, v) for a, v in zip(out["accel"][2:4], out["video"][2:4]))
+
+
 @pytest.mark.parametrize("method", ["accel", "video"])
 def test_window_methods_through_a_folder_and_a_pipe(tmp_path: Path, method: str) -> None:
     src = tmp_path / "seq"

@@ -61,7 +61,8 @@ ReadoutOpt = Annotated[
         "--readout",
         help="Sensor readout time: auto (default: a profile saved with rsfix readout --save, else estimated from a "
         "whole file or a pipe's first 60 frames; where the motion cannot tell, 1 or the largest readout the footage "
-        "fits, with a note), a fraction of the frame period (0-1), or milliseconds (24ms). Flow methods; SUNet keeps 1.0.",
+        "fits, with a note), a fraction of the frame period (0-1), or milliseconds (24ms). Flow methods; "
+        "SUNet keeps 1.0.",
         rich_help_panel=P_METHOD,
     ),
 ]

@@ -17,7 +17,10 @@ first frame; rates are given per second and converted with ``fps``), with a knot
   ramps up to 0.5-1.5 deg/frame;
 - ``drone``: drone vibration: 2-3 sinusoids per axis at 40-110 Hz (0.03-0.15 deg each; 1.3-3.7
   cycles per frame at 30 fps) over a slow drift whose rate itself sways at 0.2-0.5 Hz;
-- ``steady``: a steady pan and translation, nothing else (its readout cannot be told).
+- ``steady``: a steady pan and translation, nothing else (its readout cannot be told);
+- ``rotor``: one motor's vibration: one sinusoid at the same frequency on every axis, 20-105 Hz
+  (0.67-3.5 cycles per frame at 30 fps; 0.05-0.2 deg per axis), over a drone's slow drift:
+  the one-frequency shake of the bundled sample, in a realistic scene.
 
 Units: rotations rad (camera axes at t_ref: x right/pitch, y down/yaw, z forward/roll), scene
 units ~ metres. :func:`scene_for` names the realistic preset whose scene suits the kind (a car
@@ -32,7 +35,7 @@ import numpy as np
 
 from rsfix.data.synth import Motion, SynthConfig, render_rs_frames, render_sequence
 
-KINDS = ("walk", "pan_turn", "car", "drone", "steady")
+KINDS = ("walk", "pan_turn", "car", "drone", "steady", "rotor")
 KNOT_STEP = 0.25  # frame periods between path knots (the slowest path term has ~30 knots per cycle)
 _MARGIN = 4.0  # frame periods of path before the first and after the last frame
 
@@ -113,6 +116,12 @@ def sample_trajectory(rng: np.random.Generator, kind: str, n_frames: int, fps: f
         u = np.clip((t - t_turn) / ramp, 0.0, 1.0)
         rot[:, 1] = r_max * ramp * (u**3 - 0.5 * u**4) + r_max * np.clip(t - t_turn - ramp, 0.0, None)
         parts.append(_sines(rng, 1, (8.0, 15.0), (0.01, 0.03), fps))  # engine and road
+    elif kind == "rotor":
+        omega = np.deg2rad(rng.uniform(-0.5, 0.5, 3)) * np.array([0.5, 1.0, 0.3])
+        parts.append(_sines(rng, 1, (0.2, 0.5), (0.5, 2.0), fps))  # drift, as a drone's
+        amp, freq, phase = _sines(rng, 1, (20.0, 105.0), (0.05, 0.2), fps)
+        parts.append((amp, np.full_like(freq, freq[0, 0]), phase))  # one frequency on every axis
+        velocity = np.array([rng.uniform(-0.05, 0.05), rng.uniform(-0.02, 0.02), rng.uniform(0.0, 0.15)])
     else:  # drone
         omega = np.deg2rad(rng.uniform(-0.5, 0.5, 3)) * np.array([0.5, 1.0, 0.3])
         drift = _sines(rng, 1, (0.2, 0.5), (0.5, 2.0), fps)

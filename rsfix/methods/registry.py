@@ -118,8 +118,9 @@ def resolve(name: str, options: MethodOptions = MethodOptions()) -> tuple[str, M
         if _preferred(hybrid, "hybrid"):
             return "hybrid", replace(options, weights=hybrid)
     # The best measured without a learned model (docs/flow-method.md, "The video motion
-    # model"): wobble's vibration fit where it finds vibration (the bundled sample: +10 dB over
-    # flow), accel's acceleration elsewhere (+0.0-0.8 dB on realistic pans, walks and cars).
+    # model"): wobble's vibration fit where it finds a vibration that goes on into the next pair
+    # (the bundled sample: +10 dB over flow), accel's acceleration where it finds none (+0.0-0.8
+    # dB on realistic pans, walks and cars).
     return "video", options
 
 
@@ -244,7 +245,8 @@ METHODS: dict[str, MethodInfo] = {
         ),
         MethodInfo(
             "video",
-            "wobble's vibration fit where it finds vibration, accel's three-frame acceleration elsewhere",
+            "wobble's vibration fit where it finds a vibration that goes on into the next pair, accel's "
+            "three-frame acceleration where it finds none",
             _flow_builder("video"),
         ),
         MethodInfo(

@@ -9,9 +9,10 @@ and 1 (both come from the pair (0, 1)) for every flow method, and the corrector 
 flows of the last ``FLOW_CACHE`` pairs, keyed by the frame objects it is given (and a sample
 of their pixels, so that a buffer refilled in place is not mistaken for the frame it held).
 
-``video`` (the default) is ``wobble`` on the pairs where its vibration fit finds vibration and
-``accel`` on the others; without a next frame (a video's last frame, a two-frame input) it is
-``wobble``.
+``video`` (the default) is ``wobble`` on the pairs where its vibration fit finds a vibration
+that goes on into the next pair (:func:`rsfix.methods.flow.wobble.continues`), constant
+velocity where the fit finds one that does not (a multi-frequency shake), and ``accel`` on the
+others; without a next frame (a video's last frame, a two-frame input) it is ``wobble``.
 
 ``jello`` sees a window of up to 24 pairs before the frame and 16 frames after it
 (:mod:`rsfix.methods.flow.jello`); the band observations of each pair are computed once
@@ -41,12 +42,14 @@ from rsfix.methods.flow.method import (
     FlowMethodConfig,
     _check_frames,
     correct_pair_flow,
-    motion_extra,
+    pair_vibration,
     quality_name,
     run_flow_method,
+    vibration_correction,
+    vibration_goes_on,
 )
 from rsfix.methods.flow.timing import target_time
-from rsfix.methods.flow.wobble import VibrationSchedule
+from rsfix.methods.flow.wobble import VibrationSchedule, WobbleFit
 
 FLOW_CACHE = 2  # pairs whose flows are kept (a three-frame window holds two)
 FINGERPRINT = 16  # pixels sampled per side to tell a frame's content from an in-place refill
@@ -81,6 +84,7 @@ class FlowCorrector:
         # is that frame continues the video; any other pair (a new video, independent pairs as
         # `rsfix eval` gives them) starts the schedule anew, so it is fitted.
         self._last: tuple[np.ndarray, bytes] | None = None
+        self._fit: tuple[PairFlows, WobbleFit] | None = None  # the last pair's flows and their fit
         self._chain = BandChain(_fingerprint, cfg.focal_px)
 
     def describe(self) -> dict[str, object]:
@@ -102,6 +106,8 @@ class FlowCorrector:
             out["window"] = "previous, current and next frame; the first and last frames use wobble's two-frame path"
         if self.cfg.motion in ("wobble", "video"):
             out["vibration_fit"] = "every pair while vibration is found; else about one pair in nine"
+        if self.cfg.motion == "video":
+            out["vibration_fit"] += "; a vibration is used only where it goes on into the next pair"
         return out
 
     def correct_batch(
@@ -171,11 +177,18 @@ class FlowCorrector:
                 traj = fit_trajectory(pairs, cfg.readout)
                 if traj.vibrates:
                     extra = vibration_extra(traj, i, *before.full(), cfg.readout, tau, cfg.focal_px)
+        shaking = False
         if cfg.motion in ("wobble", "video"):
-            extra = self._vibration(prev, cur, before, cfg, tau)
-        if extra is None and cfg.motion in ("accel", "video") and ahead:
+            # video: a vibration must go on into the next pair (wobble.continues), where there is one.
+            after = self._pair_flows(cur, ahead[0]) if cfg.motion == "video" and ahead else None
+            extra, shaking = self._vibration(prev, cur, before, cfg, tau, after)
+        if extra is None and not shaking and cfg.motion in ("accel", "video") and ahead:
             # video: no vibration found here (or not fitted), so the acceleration the next frame
-            # shows. Without a next frame (a video's last, a two-frame input) this is wobble.
+            # shows. Without a next frame (a video's last, a two-frame input) this is wobble. A
+            # pair that shakes in a way one sinusoid does not follow keeps constant velocity: a
+            # quadratic through three frames aliases the shake (measured on the frames of drone
+            # and one-frequency clips whose fits wobble accepts: constant velocity 0.1 dB
+            # better per frame, docs/flow-method.md).
             extra = window_extra(before, self._pair_flows(cur, ahead[0]), cfg.readout, tau, cfg.consistency_px)
         if extra is None:  # nothing found or fitted, or no window: constant velocity
             cfg = dataclasses.replace(cfg, motion="constant")
@@ -183,19 +196,34 @@ class FlowCorrector:
         return Correction(image=r.image, flow_prev=r.flow_prev, flow_cur=r.flow_cur)
 
     def _vibration(
-        self, prev: np.ndarray, cur: np.ndarray, flows: PairFlows, cfg: FlowMethodConfig, tau: float
-    ) -> list[np.ndarray] | None:
+        self,
+        prev: np.ndarray,
+        cur: np.ndarray,
+        flows: PairFlows,
+        cfg: FlowMethodConfig,
+        tau: float,
+        after: PairFlows | None = None,
+    ) -> tuple[list[np.ndarray] | None, bool]:
         """``wobble``'s correction of the pair (prev, cur) (per frame an HxWx2 float32 displacement,
-        :func:`rsfix.methods.flow.method.motion_extra`) on the pairs the schedule picks; None on the
-        others and where the fit finds no vibration."""
+        :func:`rsfix.methods.flow.method.vibration_correction`) on the pairs the schedule picks;
+        None on the others and where the fit finds no vibration. With the next pair ``after``
+        (cur, next), a vibration that does not go on into it is not used either, and the
+        second value says so (the pair shakes, but not at one frequency)."""
         if self._last is None or self._last[0] is not prev or self._last[1] != _fingerprint(prev):
             self._schedule = VibrationSchedule()
         self._last = (cur, _fingerprint(cur))
         if not self._schedule.take():
-            return None
-        extra = motion_extra(cfg, *flows.full(), flows.grey, cfg.readout, tau)
-        self._schedule.record(extra is not None)
-        return extra
+            return None, False
+        if self._fit is None or self._fit[0] is not flows:
+            # A video's frames 0 and 1 both come from the pair (0, 1): it is fitted once.
+            self._fit = (flows, pair_vibration(*flows.full(), flows.grey, cfg.readout, cfg.focal_px))
+        fit = self._fit[1]
+        goes_on = fit.freq > 0 and (after is None or vibration_goes_on(fit, *after.full(), cfg.readout))
+        # A vibration that does not go on counts as none found: the schedule backs off.
+        self._schedule.record(goes_on)
+        if not goes_on:
+            return None, fit.freq > 0
+        return vibration_correction(fit, *flows.full(), cfg.readout, tau), False
 
 
 __all__ = ["FlowCorrector"]

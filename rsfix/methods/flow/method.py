@@ -37,7 +37,7 @@ from rsfix.methods.flow.flows import DIS_MIN_SIDE, PRESETS, PairFlows, dis_for, 
 from rsfix.methods.flow.geometry import pixel_grid, resize_flow
 from rsfix.methods.flow.timing import check_readout, displacement_to_target, target_time
 from rsfix.methods.flow.warp import WORK_SCALE, fuse_frames, warp_frames
-from rsfix.methods.flow.wobble import fit_wobble, wobble_extra
+from rsfix.methods.flow.wobble import WobbleFit, continues, fit_wobble, wobble_extra
 
 MIN_SIZE = 8  # smaller frames carry too little texture for any flow
 MOTION_MODELS = ("constant", "wobble", "accel", "jello", "video")
@@ -237,17 +237,40 @@ def motion_extra(
     None for ``constant``, and for ``wobble`` when the fit finds no vibration (the fitted
     smooth rotation alone measured 0.2 dB below constant velocity on 11 smooth training-texture
     pairs, docs/flow-method.md). Otherwise per frame an HxWx2 float32 displacement
-    (full-resolution pixels), fitted on the full-resolution flows and evaluated on a coarser
-    grid (the correction is smooth).
+    (full-resolution pixels), fitted on the full-resolution flows (:func:`pair_vibration`) and
+    evaluated on a coarser grid (:func:`vibration_correction`).
     """
     if cfg.motion not in ("wobble", "jello", "video"):
         return None  # constant velocity; accel needs a third frame (its window gives ``extra``)
     # jello or video without its window (a lone pair): the pair's own fit, as wobble.
+    fit = pair_vibration(f01, f10, grey, gamma, cfg.focal_px)
+    return vibration_correction(fit, f01, f10, gamma, tau) if fit.freq else None
+
+
+def pair_vibration(
+    f01: np.ndarray, f10: np.ndarray, grey: tuple[np.ndarray, np.ndarray], gamma: float, focal_px: float | None
+) -> WobbleFit:
+    """``wobble``'s fit of one pair (:func:`rsfix.methods.flow.wobble.fit_wobble`) from its
+    full-resolution HxWx2 float32 flows f01, f10 and HxW uint8 grey frames, points whose flow
+    fails the forward-backward check left out."""
+    grid = pixel_grid(*f01.shape[:2])
+    return fit_wobble(f01, f10, grey, gamma, focal_px, fb=(fb_error(f01, f10, grid), fb_error(f10, f01, grid)))
+
+
+def vibration_goes_on(fit: WobbleFit, f12: np.ndarray, f21: np.ndarray, gamma: float) -> bool:
+    """Whether ``fit`` (of the pair (prev, cur)) goes on into the next pair, whose full-resolution
+    flows cur -> next and next -> cur are f12, f21 (:func:`rsfix.methods.flow.wobble.continues`)."""
+    grid = pixel_grid(*f12.shape[:2])
+    return continues(fit, f12, f21, gamma, fb=(fb_error(f12, f21, grid), fb_error(f21, f12, grid)))
+
+
+def vibration_correction(
+    fit: WobbleFit, f01: np.ndarray, f10: np.ndarray, gamma: float, tau: float
+) -> list[np.ndarray]:
+    """Per frame of the pair the HxWx2 float32 correction (full-resolution pixels) that the
+    vibration ``fit`` makes of the constant-velocity displacements to ``tau``; evaluated on the
+    coarser :func:`model_grid` (the correction is smooth) and upsampled."""
     h, w = f01.shape[:2]
-    grid = pixel_grid(h, w)
-    fit = fit_wobble(f01, f10, grey, gamma, cfg.focal_px, fb=(fb_error(f01, f10, grid), fb_error(f10, f01, grid)))
-    if fit.freq == 0.0:
-        return None
     grid_size = model_grid(w, h)
     model = wobble_extra(fit, resize_flow(f01, grid_size), resize_flow(f10, grid_size), gamma, tau, w)
     return [resize_flow(e, (w, h)) for e in model]

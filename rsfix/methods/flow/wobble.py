@@ -92,12 +92,15 @@ class WobbleFit:
         focal: focal length in pixels used by the fit.
         photo_cost: per-point photometric cost of the smooth model and of the vibration
             model (the acceptance test's inputs; nan when the fit was skipped).
+        smooth: [12] float32, the smooth model the vibration was tested against (its
+            vibration terms 0); None when the photometric test did not run.
     """
 
     theta: np.ndarray
     freq: float
     focal: float
     photo_cost: tuple[float, float] = (math.nan, math.nan)
+    smooth: np.ndarray | None = None
 
 
 @dataclass
@@ -467,6 +470,27 @@ def fit_wobble(
     h, w_img = f01.shape[:2]
     focal = float(w_img if focal is None else focal)
     cam = _Camera(w_img, h, gamma, focal)
+    theta0, vib = _flow_fit(cam, _flow_data(f01, f10, fb))
+    if vib is None:
+        return WobbleFit(theta0.numpy(), 0.0, focal)
+    f, theta_f = vib
+    # Both models get the same number of photometrically refined parameters (the smooth one
+    # its 6, the vibration one its 6 jitter terms), so that the test compares like with like.
+    jitter_free = torch.tensor([0.0] * 6 + [1.0] * 6, dtype=_DT)
+    theta_s, cost0 = _photo_refine(cam, theta0, 0.0, grey, (f01, f10), 1 - jitter_free, PHOTO_ITERS)
+    theta_j, cost_j = _photo_refine(cam, theta_f, f, grey, (f01, f10), jitter_free, PHOTO_ITERS)
+    if cost_j < ACCEPT_RATIO * cost0 and cost0 - cost_j > ACCEPT_GAIN:
+        return WobbleFit(theta_j.numpy(), f, focal, (cost0, cost_j), theta_s.numpy())
+    return WobbleFit(theta0.numpy(), 0.0, focal, (cost0, cost_j), theta_s.numpy())
+
+
+def _flow_data(
+    f01: np.ndarray, f10: np.ndarray, fb: tuple[np.ndarray, np.ndarray] | None
+) -> list[tuple[int, torch.Tensor, torch.Tensor]]:
+    """Per frame k of a pair (k, grid points [N, 2], their measured matches in the other frame
+    [N, 2]): about ``FIT_POINTS`` points, those whose forward-backward error ``fb`` is below
+    ``FB_PX`` (all when ``fb`` is None)."""
+    h, w_img = f01.shape[:2]
     ys, xs = _grid_points(h, w_img, FIT_POINTS)
     pts = np.stack([xs, ys], 1).astype(np.float32)
     data = []
@@ -474,18 +498,60 @@ def fit_wobble(
         ok = np.ones(len(ys), bool) if fb is None else fb[k][ys, xs] < FB_PX
         p = torch.from_numpy(pts[ok])
         data.append((k, p, p + torch.from_numpy(flow[ys[ok], xs[ok]].astype(np.float32))))
-    theta0, vib = _flow_fit(cam, data)
-    if vib is None:
-        return WobbleFit(theta0.numpy(), 0.0, focal)
-    f, theta_f = vib
-    # Both models get the same number of photometrically refined parameters (the smooth one
-    # its 6, the vibration one its 6 jitter terms), so that the test compares like with like.
-    jitter_free = torch.tensor([0.0] * 6 + [1.0] * 6, dtype=_DT)
-    _, cost0 = _photo_refine(cam, theta0, 0.0, grey, (f01, f10), 1 - jitter_free, PHOTO_ITERS)
-    theta_j, cost_j = _photo_refine(cam, theta_f, f, grey, (f01, f10), jitter_free, PHOTO_ITERS)
-    if cost_j < ACCEPT_RATIO * cost0 and cost0 - cost_j > ACCEPT_GAIN:
-        return WobbleFit(theta_j.numpy(), f, focal, (cost0, cost_j))
-    return WobbleFit(theta0.numpy(), 0.0, focal, (cost0, cost_j))
+    return data
+
+
+def continues(
+    fit: WobbleFit,
+    f12: np.ndarray,
+    f21: np.ndarray,
+    gamma: float,
+    fb: tuple[np.ndarray, np.ndarray] | None = None,
+) -> bool:
+    """Whether a vibration fitted on the pair (prev, cur) goes on into the next pair (cur, next).
+
+    The fitted vibration, continued one frame period (the same frequency, amplitude and
+    phase), must explain the next pair's flows better than a smooth rotation alone. Both get
+    their smooth part (omega, alpha) refitted to those flows, so they have the same free
+    parameters and no threshold is needed. A camera that really vibrates at one frequency
+    passes; a one-frequency fit to a multi-frequency shake (drone vibration at 2-3
+    frequencies per axis, whose beat one sinusoid follows over one pair only) mostly fails.
+    Measured per frame (32-frame realistic clips, readout told, ``wobble``'s correction minus
+    ``accel``'s): on drone clips the fits this rejects lost 1 dB on average; on one-frequency
+    clips and on the bundled sample it keeps most of the fits, and their gains
+    (docs/flow-method.md, "The `video` motion model").
+
+    Args:
+        fit: :func:`fit_wobble`'s result for (prev, cur) with ``freq`` > 0.
+        f12, f21: HxWx2 float32 flows cur -> next and next -> cur, on the grid ``fit`` was
+            made on (pixels).
+        gamma: the readout ``fit`` was made with.
+        fb: per frame the HxW forward-backward error of those flows (points above ``FB_PX``
+            are left out); None: every point.
+    """
+    if fit.freq == 0.0 or fit.smooth is None:
+        return False
+    h, w_img = f12.shape[:2]
+    cam = _Camera(w_img, h, gamma, fit.focal)
+    data = _flow_data(f12, f21, fb)
+    w = _angular(fit.freq)
+    # The trajectory shifted by one frame period, r'(t) = r(t + 1) - r(2), so that the next
+    # pair's frames are 0 and 1 again: the vibration's phase advances by w; the smooth part is
+    # refitted anyway (its shifted values only start the fit).
+    om, al, p, q = torch.from_numpy(fit.theta).to(_DT).reshape(4, 3)
+    c, s = math.cos(w), math.sin(w)
+    vibrating = torch.cat([om + al, al, p * c - q * s, p * s + q * c])
+    om0, al0 = torch.from_numpy(fit.smooth).to(_DT).reshape(4, 3)[:2]
+    smooth = torch.cat([om0 + al0, al0, torch.zeros(6, dtype=_DT)])
+    smooth_free = torch.tensor([1.0] * 6 + [0.0] * 6, dtype=_DT)
+    no_ridge = torch.zeros(12, dtype=_DT)
+    costs = []
+    for theta, w_fit in ((vibrating, w), (smooth, 1.0)):
+        for _ in range(GN_ITERS):
+            r, jac, _ = _flow_step(cam, data, theta, w_fit)
+            theta = _solve(jac, r, _huber(r, HUBER_PX)[0], theta, smooth_free, no_ridge)
+        costs.append(float(_huber(_flow_step(cam, data, theta, w_fit)[0], HUBER_PX)[1]))
+    return costs[0] < costs[1]
 
 
 def wobble_extra(
