@@ -177,8 +177,9 @@ def test_video_is_accel_where_no_vibration_is_found(pan_turn: dict) -> None:
     wobble = [c.image for c in correct_frames(pan_turn["rs"], build_corrector("wobble", readout=0.8))]
     accel = [c.image for c in correct_frames(pan_turn["rs"], build_corrector("accel", readout=0.8))]
     video = [c.image for c in correct_frames(pan_turn["rs"], build_corrector("video", readout=0.8))]
-    # A smooth pan: wobble's fit finds no vibration, so every frame with a successor takes the
-    # acceleration; the first and last frames are wobble's (here flow's) two-frame path.
+    # A smooth pan: wobble's fit finds no vibration, and the acceleration also predicts the
+    # frame before each window (accel.holds_before), so every frame with a successor takes it;
+    # the first and last frames are wobble's (here flow's) two-frame path.
     assert all(np.array_equal(a, v) for a, v in zip(accel[1:-1], video[1:-1]))
     assert np.array_equal(wobble[0], video[0]) and np.array_equal(wobble[-1], video[-1])
 
@@ -221,11 +222,12 @@ def _shaking(freqs: tuple[tuple[float, float, float], ...]) -> list[np.ndarray]:
 METHODS = ("flow", "wobble", "accel", "video")
 
 
-def test_video_takes_only_a_vibration_that_goes_on_into_the_next_pair() -> None:
+def test_video_takes_only_motion_models_that_hold_beyond_the_frames_they_were_fitted_to() -> None:
     """One sinusoid fitted to a pair of a two-frequency shake fits that pair (wobble takes it) but
     not the next one; fitted to a one-frequency shake it goes on (the first pair's fit is at the
     wrong frequency, 1.87 for 2.2, and does not). Video keeps constant velocity where a fit does
-    not go on."""
+    not go on, and where the three-frame acceleration does not predict the frame before."""
+    from rsfix.methods.flow.accel import holds_before
     from rsfix.methods.flow.flows import dis_for, estimate_flows, fb_error
     from rsfix.methods.flow.geometry import pixel_grid
     from rsfix.methods.flow.method import FlowMethodConfig
@@ -249,9 +251,15 @@ def test_video_takes_only_a_vibration_that_goes_on_into_the_next_pair() -> None:
     out = {m: [c.image for c in correct_frames(two, build_corrector(m, readout=0.7))] for m in METHODS}
     # Frame 1 (pair 0) shakes in a way one sinusoid does not follow: constant velocity (a
     # three-frame quadratic would alias the shake), not wobble's fit. With no vibration found
-    # that goes on, the schedule leaves the next pairs unfitted: the acceleration.
-    assert np.array_equal(out["flow"][1], out["video"][1]) and not np.array_equal(out["wobble"][1], out["video"][1])
-    assert all(np.array_equal(a, v) for a, v in zip(out["accel"][2:4], out["video"][2:4]))
+    # that goes on, the schedule leaves the next pairs unfitted, and there the quadratic through
+    # three frames does not predict the frame before them (accel.holds_before): constant
+    # velocity again, not the acceleration.
+    assert all(np.array_equal(f, v) for f, v in zip(out["flow"][1:4], out["video"][1:4]))
+    assert not np.array_equal(out["wobble"][1], out["video"][1]) and not np.array_equal(
+        out["accel"][2], out["video"][2]
+    )
+    pairs = [estimate_flows(a, b, cfg, dis_for(cfg)) for a, b in zip(two, two[1:])]
+    assert not any(holds_before(*pairs[k - 2 : k + 1], 0.7, cfg.consistency_px) for k in (2, 3))
 
 
 @pytest.mark.parametrize("method", ["accel", "video"])

@@ -41,6 +41,7 @@ from rsfix.methods.flow.warp import WORK_SCALE
 SMOOTH_PX = 2.0  # Gaussian sigma of the normalised convolution, pixels of the work grid
 MIN_SUPPORT = 0.2  # share of trusted flow around a pixel below which its acceleration fades to 0
 MIN_DT = 0.25  # |time to the match| below which the solve is not trusted (absurd vertical matches)
+HOLDS_RATIO = 1.4  # holds_before: the quadratic's error on the frame before, against constant velocity's
 
 
 def acceleration(
@@ -102,11 +103,10 @@ def window_extra(
     ``before`` holds the flows of (prev, cur), ``after`` those of (cur, next), on one grid.
     ``consistency_px`` is in pixels of the flows' grid.
     """
-    fh, fw = before.f01.shape[:2]
-    size = (max(1, round(fw / WORK_SCALE)), max(1, round(fh / WORK_SCALE)))
     # The acceleration is smooth: the geometry's own grid carries it at a quarter of the cost.
-    f01, f10, f12, f21 = (resize_flow(f, size) for f in (before.f01, before.f10, after.f01, after.f10))
-    consistency_px = consistency_px * size[1] / fh
+    f01, f10, scale = _work_flows(before)
+    f12, f21, _ = _work_flows(after)
+    consistency_px = consistency_px * scale
     h, w = f01.shape[:2]
     grid = pixel_grid(h, w)
     trusted = (fb_error(f10, f01, grid) < consistency_px) & (fb_error(f12, f21, grid) < consistency_px)
@@ -115,4 +115,54 @@ def window_extra(
     return [quadratic_extra(f01, sample(acc, grid + f01), 0, gamma, tau), quadratic_extra(f10, acc, 1, gamma, tau)]
 
 
-__all__ = ["acceleration", "quadratic_extra", "window_extra"]
+def _work_flows(pair: PairFlows) -> tuple[np.ndarray, np.ndarray, float]:
+    """A pair's two flows on the flow method's work grid (pixels of that grid) and the grid's
+    scale against the flows' own grid."""
+    fh, fw = pair.f01.shape[:2]
+    size = (max(1, round(fw / WORK_SCALE)), max(1, round(fh / WORK_SCALE)))
+    return resize_flow(pair.f01, size), resize_flow(pair.f10, size), size[1] / fh
+
+
+def holds_before(earlier: PairFlows, before: PairFlows, after: PairFlows, gamma: float, consistency_px: float) -> bool:
+    """Whether the window's quadratic trajectories also predict the frame before the window.
+
+    ``earlier``, ``before``, ``after``: the flows of the pairs (k-2, k-1), (k-1, k), (k, k+1),
+    on one grid (``consistency_px`` in its pixels). Each pixel of frame k is followed to frame
+    k-2 along the flows; its quadratic through frames k-1, k, k+1 (module docstring) and its
+    constant velocity from frame k-1 alone both predict where it is there, at that match's own
+    row time. The acceleration holds where the quadratic's median error is below
+    ``HOLDS_RATIO`` times constant velocity's. Smooth motion (pans that slow and turn, pitch
+    bumps, sway) passes; vibration faster than the frames, which a quadratic through three
+    frames aliases, fails (measured per frame on 20 realistic 32-frame clips: the frames it
+    rejects were worth -10.6 -> -1.1 dB summed on 4 drone clips and -25.9 -> -0.2 on 4
+    one-frequency clips, and it kept +45.6 of +45.7 on cars, +29.7 of +30.5 on turning pans and
+    +2.8 of +4.3 on walks; docs/flow-method.md, "The `video` motion model").
+    """
+    e01, e10, scale = _work_flows(earlier)
+    b01, b10, _ = _work_flows(before)
+    a01, a10, _ = _work_flows(after)
+    consistency_px = consistency_px * scale
+    h, w = b01.shape[:2]
+    grid = pixel_grid(h, w)
+    at_prev = grid + b10
+    back2 = b10 + sample(e10, at_prev)  # frame k -> k-2, through k-1
+    trusted = (
+        (fb_error(b10, b01, grid) < consistency_px)
+        & (fb_error(a01, a10, grid) < consistency_px)
+        & (sample(fb_error(e10, e01, grid), at_prev) < consistency_px)
+    )
+    rate = np.float32(gamma / h)
+    t_next, t_prev, t_prev2 = 1.0 + rate * a01[..., 1], -1.0 + rate * b10[..., 1], -2.0 + rate * back2[..., 1]
+    ok = trusted & (t_next > MIN_DT) & (t_prev < -MIN_DT)
+    if not ok.any():
+        return True  # nothing to test it on: the acceleration as without the test
+    t_next, t_prev, t_prev2 = t_next[ok][:, None], t_prev[ok][:, None], t_prev2[ok][:, None]
+    fwd, back, back2 = a01[ok], b10[ok], back2[ok]
+    acc = 2.0 * (t_next * back - t_prev * fwd) / (t_next * t_prev * (t_prev - t_next))
+    velocity = (fwd - 0.5 * acc * t_next**2) / t_next
+    quadratic = np.linalg.norm(velocity * t_prev2 + 0.5 * acc * t_prev2**2 - back2, axis=-1)
+    constant = np.linalg.norm(back * (t_prev2 / t_prev) - back2, axis=-1)
+    return bool(np.median(quadratic) < HOLDS_RATIO * np.median(constant))
+
+
+__all__ = ["acceleration", "holds_before", "quadratic_extra", "window_extra"]

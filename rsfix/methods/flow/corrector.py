@@ -12,7 +12,9 @@ of their pixels, so that a buffer refilled in place is not mistaken for the fram
 ``video`` (the default) is ``wobble`` on the pairs where its vibration fit finds a vibration
 that goes on into the next pair (:func:`rsfix.methods.flow.wobble.continues`), constant
 velocity where the fit finds one that does not (a multi-frequency shake), and ``accel`` on the
-others; without a next frame (a video's last frame, a two-frame input) it is ``wobble``.
+others where the acceleration also predicts the frame before the window
+(:func:`rsfix.methods.flow.accel.holds_before`; else constant velocity); without a next
+frame (a video's last frame, a two-frame input) it is ``wobble``.
 
 ``jello`` sees a window of up to 24 pairs before the frame and 16 frames after it
 (:mod:`rsfix.methods.flow.jello`); the band observations of each pair are computed once
@@ -35,7 +37,7 @@ from typing import Sequence
 import numpy as np
 
 from rsfix.methods.base import Correction
-from rsfix.methods.flow.accel import window_extra
+from rsfix.methods.flow.accel import holds_before, window_extra
 from rsfix.methods.flow.flows import PairFlows, dis_for, estimate_flows
 from rsfix.methods.flow.jello import LOOKAHEAD, MIN_PAIRS, PAIRS_BEFORE, BandChain, fit_trajectory, vibration_extra
 from rsfix.methods.flow.method import (
@@ -51,7 +53,7 @@ from rsfix.methods.flow.method import (
 from rsfix.methods.flow.timing import target_time
 from rsfix.methods.flow.wobble import VibrationSchedule, WobbleFit
 
-FLOW_CACHE = 2  # pairs whose flows are kept (a three-frame window holds two)
+FLOW_CACHE = 3  # pairs whose flows are kept (a three-frame window holds two; video also tests the one before)
 FINGERPRINT = 16  # pixels sampled per side to tell a frame's content from an in-place refill
 
 
@@ -150,6 +152,14 @@ class FlowCorrector:
             self._flows.popitem(last=False)
         return flows
 
+    def _ending_at(self, frame: np.ndarray) -> PairFlows | None:
+        """The cached flows of the pair whose later frame is ``frame`` (the pair before a window), if any."""
+        prints = _fingerprint(frame)
+        for _, b, fingerprints, flows in reversed(self._flows.values()):
+            if b is frame and fingerprints.endswith(prints):
+                return flows
+        return None
+
     def _correct(
         self,
         prev: np.ndarray,
@@ -189,7 +199,12 @@ class FlowCorrector:
             # quadratic through three frames aliases the shake (measured on the frames of drone
             # and one-frequency clips whose fits wobble accepts: constant velocity 0.1 dB
             # better per frame, docs/flow-method.md).
-            extra = window_extra(before, self._pair_flows(cur, ahead[0]), cfg.readout, tau, cfg.consistency_px)
+            after = self._pair_flows(cur, ahead[0])
+            # video: only where the acceleration also predicts the frame before the window (where
+            # a vibration no fit follows makes it alias, it does not; accel.holds_before).
+            earlier = self._ending_at(prev) if cfg.motion == "video" else None
+            if earlier is None or holds_before(earlier, before, after, cfg.readout, cfg.consistency_px):
+                extra = window_extra(before, after, cfg.readout, tau, cfg.consistency_px)
         if extra is None:  # nothing found or fitted, or no window: constant velocity
             cfg = dataclasses.replace(cfg, motion="constant")
         r = run_flow_method(prev, cur, cfg, self._dis, want_flow=want_flow, flows=before, extra=extra)
