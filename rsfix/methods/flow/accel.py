@@ -34,8 +34,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from rsfix.methods.flow.flows import PairFlows, fb_error
-from rsfix.methods.flow.geometry import pixel_grid, resize_flow, sample
+from rsfix.methods.flow.flows import PairFlows
+from rsfix.methods.flow.geometry import pixel_grid, sample
 from rsfix.methods.flow.warp import WORK_SCALE
 
 SMOOTH_PX = 2.0  # Gaussian sigma of the normalised convolution, pixels of the work grid
@@ -99,28 +99,27 @@ def window_extra(
     """Per frame of the pair (prev, cur) the [h, w, 2] float32 displacement that the acceleration
     adds to the flow method's warp to ``tau`` (see the module docstring), on the flow method's
     work grid (``WORK_SCALE`` times coarser than the flows' grid), in pixels of that grid.
-
     ``before`` holds the flows of (prev, cur), ``after`` those of (cur, next), on one grid.
     ``consistency_px`` is in pixels of the flows' grid.
     """
     # The acceleration is smooth: the geometry's own grid carries it at a quarter of the cost.
-    f01, f10, scale = _work_flows(before)
-    f12, f21, _ = _work_flows(after)
+    (f01, f10, _, fb10), scale = _work_flows(before)
+    (f12, _, fb12, _), _ = _work_flows(after)
     consistency_px = consistency_px * scale
     h, w = f01.shape[:2]
     grid = pixel_grid(h, w)
-    trusted = (fb_error(f10, f01, grid) < consistency_px) & (fb_error(f12, f21, grid) < consistency_px)
+    trusted = (fb10 < consistency_px) & (fb12 < consistency_px)
     acc = acceleration(f10, f12, trusted, gamma)
     # The previous frame's pixel meets the middle frame at p + F01(p): its trajectory's acceleration.
     return [quadratic_extra(f01, sample(acc, grid + f01), 0, gamma, tau), quadratic_extra(f10, acc, 1, gamma, tau)]
 
 
-def _work_flows(pair: PairFlows) -> tuple[np.ndarray, np.ndarray, float]:
-    """A pair's two flows on the flow method's work grid (pixels of that grid) and the grid's
-    scale against the flows' own grid."""
+def _work_flows(pair: PairFlows) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], float]:
+    """A pair's flows on the flow method's work grid with their forward-backward errors
+    (:meth:`PairFlows.resized`), and the grid's scale against the flows' own grid."""
     fh, fw = pair.f01.shape[:2]
     size = (max(1, round(fw / WORK_SCALE)), max(1, round(fh / WORK_SCALE)))
-    return resize_flow(pair.f01, size), resize_flow(pair.f10, size), size[1] / fh
+    return pair.resized(size), size[1] / fh
 
 
 def holds_before(earlier: PairFlows, before: PairFlows, after: PairFlows, gamma: float, consistency_px: float) -> bool:
@@ -138,31 +137,36 @@ def holds_before(earlier: PairFlows, before: PairFlows, after: PairFlows, gamma:
     one-frequency clips, and it kept +45.6 of +45.7 on cars, +29.7 of +30.5 on turning pans and
     +2.8 of +4.3 on walks; docs/flow-method.md, "The `video` motion model").
     """
-    e01, e10, scale = _work_flows(earlier)
-    b01, b10, _ = _work_flows(before)
-    a01, a10, _ = _work_flows(after)
+    (_, e10, _, fb_e10), scale = _work_flows(earlier)
+    (_, b10, _, fb_b10), _ = _work_flows(before)
+    (a01, _, fb_a01, _), _ = _work_flows(after)
     consistency_px = consistency_px * scale
-    h, w = b01.shape[:2]
-    grid = pixel_grid(h, w)
-    at_prev = grid + b10
+    h = b10.shape[0]
+    # Every other pixel of the work grid: the medians of ~20k pixels (640x480) decide as well
+    # (12 fresh clips: one car 33.16 against 33.18 dB with every pixel) at a quarter of the cost.
+    b10, fb_b10, a01, fb_a01 = (x[::2, ::2] for x in (b10, fb_b10, a01, fb_a01))
+    at_prev = pixel_grid(*b10.shape[:2]) * 2 + b10
     back2 = b10 + sample(e10, at_prev)  # frame k -> k-2, through k-1
-    trusted = (
-        (fb_error(b10, b01, grid) < consistency_px)
-        & (fb_error(a01, a10, grid) < consistency_px)
-        & (sample(fb_error(e10, e01, grid), at_prev) < consistency_px)
-    )
+    trusted = (fb_b10 < consistency_px) & (fb_a01 < consistency_px) & (sample(fb_e10, at_prev) < consistency_px)
     rate = np.float32(gamma / h)
-    t_next, t_prev, t_prev2 = 1.0 + rate * a01[..., 1], -1.0 + rate * b10[..., 1], -2.0 + rate * back2[..., 1]
-    ok = trusted & (t_next > MIN_DT) & (t_prev < -MIN_DT)
+    t_next, t_prev = (1.0 + rate * a01[..., 1])[..., None], (-1.0 + rate * b10[..., 1])[..., None]
+    ok = trusted & (t_next[..., 0] > MIN_DT) & (t_prev[..., 0] < -MIN_DT)
     if not ok.any():
         return True  # nothing to test it on: the acceleration as without the test
-    t_next, t_prev, t_prev2 = t_next[ok][:, None], t_prev[ok][:, None], t_prev2[ok][:, None]
-    fwd, back, back2 = a01[ok], b10[ok], back2[ok]
-    acc = 2.0 * (t_next * back - t_prev * fwd) / (t_next * t_prev * (t_prev - t_next))
-    velocity = (fwd - 0.5 * acc * t_next**2) / t_next
-    quadratic = np.linalg.norm(velocity * t_prev2 + 0.5 * acc * t_prev2**2 - back2, axis=-1)
-    constant = np.linalg.norm(back * (t_prev2 / t_prev) - back2, axis=-1)
+    # On the whole grid, then the medians over the pixels that count (gathering the [h, w, 2]
+    # arrays first took longer than the arithmetic).
+    t_next, t_prev = np.where(ok[..., None], t_next, 1.0), np.where(ok[..., None], t_prev, -1.0)
+    t_prev2 = -2.0 + rate * back2[..., 1:]
+    acc = 2.0 * (t_next * b10 - t_prev * a01) / (t_next * t_prev * (t_prev - t_next))
+    velocity = (a01 - 0.5 * acc * t_next**2) / t_next
+    quadratic = _lengths(velocity * t_prev2 + 0.5 * acc * t_prev2**2 - back2)[ok]
+    constant = _lengths(b10 * (t_prev2 / t_prev) - back2)[ok]
     return bool(np.median(quadratic) < HOLDS_RATIO * np.median(constant))
+
+
+def _lengths(v: np.ndarray) -> np.ndarray:
+    """[...] lengths of [..., 2] vectors."""
+    return np.sqrt(v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1])
 
 
 __all__ = ["acceleration", "holds_before", "quadratic_extra", "window_extra"]

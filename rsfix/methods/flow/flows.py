@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
-from rsfix.methods.flow.geometry import norm, resize_flow, sample
+from rsfix.methods.flow.geometry import norm, pixel_grid, resize_flow, sample
 
 if TYPE_CHECKING:  # annotations only: the config imports this module's presets
     from rsfix.methods.flow.method import FlowMethodConfig
@@ -133,6 +133,21 @@ class PairFlows:
         """Both flows at the frames' resolution (HxWx2 float32, full-resolution pixels); upsampled
         once per pair (the wobble fit and the returned flows both need them)."""
         return self._full
+
+    @functools.cached_property
+    def _resized(self) -> dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+        return {}
+
+    def resized(self, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Both flows resized to ``size`` = (w, h) (hxwx2 float32, pixels of that grid) and their
+        forward-backward errors there (hxw float32: f01's, f10's), computed once per size: a
+        video's three-frame windows use each pair up to three times."""
+        hit = self._resized.get(size)
+        if hit is None:
+            f01, f10 = resize_flow(self.f01, size), resize_flow(self.f10, size)
+            grid = pixel_grid(size[1], size[0])
+            hit = self._resized[size] = (f01, f10, fb_error(f01, f10, grid), fb_error(f10, f01, grid))
+        return hit
 
 
 def estimate_flows(prev: np.ndarray, cur: np.ndarray, cfg: FlowMethodConfig, dis: cv2.DISOpticalFlow) -> PairFlows:
