@@ -517,9 +517,9 @@ def continues(
     passes; a one-frequency fit to a multi-frequency shake (drone vibration at 2-3
     frequencies per axis, whose beat one sinusoid follows over one pair only) mostly fails.
     Measured per frame (32-frame realistic clips, readout told, ``wobble``'s correction minus
-    ``accel``'s): on drone clips the fits this rejects lost 1 dB on average; on one-frequency
-    clips and on the bundled sample it keeps most of the fits, and their gains
-    (docs/flow-method.md, "The `video` motion model").
+    ``accel``'s): on two drone clips the fits this rejects lost 1.0 and 0.35 dB per frame on
+    average; on one-frequency clips and on the bundled sample it keeps most of the fits, and
+    their gains (docs/flow-method.md, "The `video` motion model").
 
     Args:
         fit: :func:`fit_wobble`'s result for (prev, cur) with ``freq`` > 0.
