@@ -228,22 +228,16 @@ def test_video_takes_only_motion_models_that_hold_beyond_the_frames_they_were_fi
     wrong frequency, 1.87 for 2.2, and does not). Video keeps constant velocity where a fit does
     not go on, and where the three-frame acceleration does not predict the frame before."""
     from rsfix.methods.flow.accel import holds_before
-    from rsfix.methods.flow.flows import dis_for, estimate_flows, fb_error
-    from rsfix.methods.flow.geometry import pixel_grid
-    from rsfix.methods.flow.method import FlowMethodConfig
-    from rsfix.methods.flow.wobble import continues, fit_wobble
+    from rsfix.methods.flow.flows import dis_for, estimate_flows
+    from rsfix.methods.flow.method import FlowMethodConfig, pair_vibration, vibration_goes_on
 
-    cfg, grid = FlowMethodConfig(readout=0.7), pixel_grid(240, 320)
+    cfg = FlowMethodConfig(readout=0.7)
 
     def verdicts(frames: list[np.ndarray]) -> list[bool | None]:
         """Per pair with a successor: None (no vibration fitted), else whether it goes on."""
         pairs = [estimate_flows(a, b, cfg, dis_for(cfg)) for a, b in zip(frames, frames[1:])]
-        fb = [(fb_error(*p.full(), grid), fb_error(*p.full()[::-1], grid)) for p in pairs]
-        out: list[bool | None] = []
-        for k in range(len(pairs) - 1):
-            fit = fit_wobble(*pairs[k].full(), pairs[k].grey, 0.7, fb=fb[k])
-            out.append(continues(fit, *pairs[k + 1].full(), 0.7, fb=fb[k + 1]) if fit.freq else None)
-        return out
+        fits = [pair_vibration(p, 0.7, None) for p in pairs[:-1]]
+        return [vibration_goes_on(f, after, 0.7) if f.freq else None for f, after in zip(fits, pairs[1:])]
 
     two = _shaking(((1.4, 1.54, 1.26), (2.3, 2.185, 2.415)))  # two frequencies per axis, as a drone
     assert verdicts(two)[:2] == [False, False]  # fitted, and neither goes on

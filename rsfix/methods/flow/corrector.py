@@ -104,11 +104,10 @@ class FlowCorrector:
                 f"up to {PAIRS_BEFORE} pairs before the frame and {LOOKAHEAD} frames after it; "
                 f"windows of fewer than {MIN_PAIRS} pairs use wobble's two-frame path"
             )
-        if self.cfg.motion == "video":
-            out["window"] = "previous, current and next frame; the first and last frames use wobble's two-frame path"
         if self.cfg.motion in ("wobble", "video"):
             out["vibration_fit"] = "every pair while vibration is found; else about one pair in nine"
         if self.cfg.motion == "video":
+            out["window"] = "previous, current and next frame; the first and last frames use wobble's two-frame path"
             out["vibration_fit"] += "; a vibration is used only where it goes on into the next pair"
         return out
 
@@ -187,21 +186,20 @@ class FlowCorrector:
                 traj = fit_trajectory(pairs, cfg.readout)
                 if traj.vibrates:
                     extra = vibration_extra(traj, i, *before.full(), cfg.readout, tau, cfg.focal_px)
+        after = self._pair_flows(cur, ahead[0]) if ahead and cfg.motion in ("accel", "video") else None
         shaking = False
         if cfg.motion in ("wobble", "video"):
             # video: a vibration must go on into the next pair (wobble.continues), where there is one.
-            after = self._pair_flows(cur, ahead[0]) if cfg.motion == "video" and ahead else None
             extra, shaking = self._vibration(prev, cur, before, cfg, tau, after)
-        if extra is None and not shaking and cfg.motion in ("accel", "video") and ahead:
+        if extra is None and not shaking and after is not None:
             # video: no vibration found here (or not fitted), so the acceleration the next frame
             # shows. Without a next frame (a video's last, a two-frame input) this is wobble. A
             # pair that shakes in a way one sinusoid does not follow keeps constant velocity: a
             # quadratic through three frames aliases the shake (measured on the frames of drone
             # and one-frequency clips whose fits wobble accepts: constant velocity 0.1 dB
-            # better per frame, docs/flow-method.md).
-            after = self._pair_flows(cur, ahead[0])
-            # video: only where the acceleration also predicts the frame before the window (where
-            # a vibration no fit follows makes it alias, it does not; accel.holds_before).
+            # better per frame, docs/flow-method.md). And only where the acceleration also
+            # predicts the frame before the window (where a vibration no fit follows makes it
+            # alias, it does not; accel.holds_before).
             earlier = self._ending_at(prev) if cfg.motion == "video" else None
             if earlier is None or holds_before(earlier, before, after, cfg.readout, cfg.consistency_px):
                 extra = window_extra(before, after, cfg.readout, tau, cfg.consistency_px)
@@ -231,9 +229,9 @@ class FlowCorrector:
             return None, False
         if self._fit is None or self._fit[0] is not flows:
             # A video's frames 0 and 1 both come from the pair (0, 1): it is fitted once.
-            self._fit = (flows, pair_vibration(*flows.full(), flows.grey, cfg.readout, cfg.focal_px))
+            self._fit = (flows, pair_vibration(flows, cfg.readout, cfg.focal_px))
         fit = self._fit[1]
-        goes_on = fit.freq > 0 and (after is None or vibration_goes_on(fit, *after.full(), cfg.readout))
+        goes_on = fit.freq > 0 and (after is None or vibration_goes_on(fit, after, cfg.readout))
         # A vibration that does not go on counts as none found: the schedule backs off.
         self._schedule.record(goes_on)
         if not goes_on:

@@ -135,6 +135,18 @@ class PairFlows:
         return self._full
 
     @functools.cached_property
+    def _full_fb(self) -> tuple[np.ndarray, np.ndarray]:
+        f01, f10 = self.full()
+        grid = pixel_grid(*f01.shape[:2])
+        return fb_error(f01, f10, grid), fb_error(f10, f01, grid)
+
+    def full_fb(self) -> tuple[np.ndarray, np.ndarray]:
+        """The forward-backward errors (HxW float32, full-resolution pixels) of :meth:`full`'s
+        f01 and f10, computed once per pair: ``video`` tests a vibration on the next pair's
+        flows before that pair is fitted itself."""
+        return self._full_fb
+
+    @functools.cached_property
     def _resized(self) -> dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
         return {}
 

@@ -33,7 +33,7 @@ import cv2
 import numpy as np
 
 from rsfix.methods.base import Correction
-from rsfix.methods.flow.flows import DIS_MIN_SIDE, PRESETS, PairFlows, dis_for, estimate_flows, fb_error
+from rsfix.methods.flow.flows import DIS_MIN_SIDE, PRESETS, PairFlows, dis_for, estimate_flows
 from rsfix.methods.flow.geometry import pixel_grid, resize_flow
 from rsfix.methods.flow.timing import check_readout, displacement_to_target, target_time
 from rsfix.methods.flow.warp import WORK_SCALE, fuse_frames, warp_frames
@@ -224,15 +224,9 @@ class FlowResult:
     parts: FlowParts | None = None
 
 
-def motion_extra(
-    cfg: FlowMethodConfig,
-    f01: np.ndarray,
-    f10: np.ndarray,
-    grey: tuple[np.ndarray, np.ndarray],
-    gamma: float,
-    tau: float,
-) -> list[np.ndarray] | None:
-    """The motion model's correction of the constant-velocity displacements, or None.
+def motion_extra(cfg: FlowMethodConfig, flows: PairFlows, gamma: float, tau: float) -> list[np.ndarray] | None:
+    """The motion model's correction of the constant-velocity displacements of the pair
+    ``flows``, or None.
 
     None for ``constant``, and for ``wobble`` when the fit finds no vibration (the fitted
     smooth rotation alone measured 0.2 dB below constant velocity on 11 smooth training-texture
@@ -243,25 +237,21 @@ def motion_extra(
     if cfg.motion not in ("wobble", "jello", "video"):
         return None  # constant velocity; accel needs a third frame (its window gives ``extra``)
     # jello or video without its window (a lone pair): the pair's own fit, as wobble.
-    fit = pair_vibration(f01, f10, grey, gamma, cfg.focal_px)
-    return vibration_correction(fit, f01, f10, gamma, tau) if fit.freq else None
+    fit = pair_vibration(flows, gamma, cfg.focal_px)
+    return vibration_correction(fit, *flows.full(), gamma, tau) if fit.freq else None
 
 
-def pair_vibration(
-    f01: np.ndarray, f10: np.ndarray, grey: tuple[np.ndarray, np.ndarray], gamma: float, focal_px: float | None
-) -> WobbleFit:
-    """``wobble``'s fit of one pair (:func:`rsfix.methods.flow.wobble.fit_wobble`) from its
-    full-resolution HxWx2 float32 flows f01, f10 and HxW uint8 grey frames, points whose flow
-    fails the forward-backward check left out."""
-    grid = pixel_grid(*f01.shape[:2])
-    return fit_wobble(f01, f10, grey, gamma, focal_px, fb=(fb_error(f01, f10, grid), fb_error(f10, f01, grid)))
+def pair_vibration(flows: PairFlows, gamma: float, focal_px: float | None) -> WobbleFit:
+    """``wobble``'s fit of one pair (:func:`rsfix.methods.flow.wobble.fit_wobble`) on its
+    full-resolution flows and grey frames, points whose flow fails the forward-backward check
+    left out."""
+    return fit_wobble(*flows.full(), flows.grey, gamma, focal_px, fb=flows.full_fb())
 
 
-def vibration_goes_on(fit: WobbleFit, f12: np.ndarray, f21: np.ndarray, gamma: float) -> bool:
-    """Whether ``fit`` (of the pair (prev, cur)) goes on into the next pair, whose full-resolution
-    flows cur -> next and next -> cur are f12, f21 (:func:`rsfix.methods.flow.wobble.continues`)."""
-    grid = pixel_grid(*f12.shape[:2])
-    return continues(fit, f12, f21, gamma, fb=(fb_error(f12, f21, grid), fb_error(f21, f12, grid)))
+def vibration_goes_on(fit: WobbleFit, after: PairFlows, gamma: float) -> bool:
+    """Whether ``fit`` (of the pair (prev, cur)) goes on into the next pair (cur, next), whose
+    flows are ``after`` (:func:`rsfix.methods.flow.wobble.continues`)."""
+    return continues(fit, *after.full(), gamma, fb=after.full_fb())
 
 
 def vibration_correction(
@@ -358,7 +348,7 @@ def run_flow_method(
     t_flow = time.perf_counter()
     if extra is None and cfg.motion in ("wobble", "jello", "video"):
         # The motion model was fitted and tuned on the raw full-resolution DIS flows.
-        extra = motion_extra(cfg, *flows.full(), flows.grey, gamma, tau)
+        extra = motion_extra(cfg, flows, gamma, tau)
     t1 = time.perf_counter()
     # fill_px is in pixels of the grid DIS ran on; warp_frames rescales it to its work grid.
     fill_per_row = None if cfg.fill_px is None else cfg.fill_px / flows.f01.shape[0]
