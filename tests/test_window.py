@@ -409,3 +409,44 @@ def test_jello_fit_takes_no_sinusoid_from_smooth_motion_and_noise() -> None:
 
     traj = fit_trajectory(_bands(rotation, 30, 0.7, 1e-4), 0.7)
     assert not traj.vibrates, traj.freqs
+
+
+def test_jello_fit_places_off_grid_frequencies_with_one_sinusoid_each() -> None:
+    from rsfix.methods.flow.jello import fit_trajectory
+
+    # Frequencies between the grid's points (0.04 + 0.02 k): on the grid alone the fit took a
+    # shake at 2.35 as two sinusoids, 2.34 and 2.36, and left the other frequency out.
+    freqs, amp = np.array([[1.667, 3.311], [2.273, 1.509], [1.331, 2.689]]), 2e-3
+    traj = fit_trajectory(
+        _bands(lambda t: amp * np.sin(2 * np.pi * freqs[None, :, :] * t[:, None, None]).sum(-1), 40, 0.7, 2e-5), 0.7
+    )
+    for a in range(3):
+        strong = traj.freqs[a][np.hypot(*traj.sines[a].T) > amp / 2]
+        assert len(strong) == 2 and np.allclose(sorted(strong), sorted(freqs[a]), atol=0.003), (a, traj.freqs[a])
+
+
+def test_video_corrects_a_shake_at_several_frequencies_with_the_windows_trajectory(drone: dict) -> None:
+    from rsfix.methods.flow.jello import BandChain, fit_trajectory, vibration_kind
+
+    out = {
+        m: [c.image for c in correct_frames(drone["rs"], build_corrector(m, readout=0.7))] for m in ("jello", "video")
+    }
+    # Every window of the drone clip vibrates at several frequencies, so video is jello there
+    # (a window of 14 frames is the whole clip, so the trajectory video reuses for up to
+    # REUSE_FRAMES frames is the one jello refits); frame 0 is the two-frame path of both.
+    assert all(np.array_equal(j, v) for j, v in zip(out["jello"], out["video"]))
+    chain = BandChain(lambda f: f[::16, ::16].tobytes())
+    assert vibration_kind(fit_trajectory(chain.window(drone["rs"])[0], 0.7)) == "several"
+
+
+def test_video_leaves_a_one_frequency_shake_to_wobbles_pair_fit() -> None:
+    import imageio.v3 as iio
+
+    from rsfix.methods.flow.jello import LOOKAHEAD, BandChain, fit_trajectory, vibration_kind
+
+    # The bundled sample's window (as `video` sees frame 1 of it): one frequency on every axis,
+    # which wobble's pair fit refines photometrically (32.6 dB against jello's 30.8), so video
+    # hands it there (test_video_keeps_wobbles_correction_of_a_vibrating_camera).
+    rs = list(iio.imread(Path(__file__).resolve().parents[1] / "samples" / "rs_sample.mp4")[: LOOKAHEAD + 2])
+    chain = BandChain(lambda f: f[::16, ::16].tobytes())
+    assert vibration_kind(fit_trajectory(chain.window(rs)[0], 1.0)) == "one"

@@ -9,12 +9,17 @@ and 1 (both come from the pair (0, 1)) for every flow method, and the corrector 
 flows of the last ``FLOW_CACHE`` pairs, keyed by the frame objects it is given (and a sample
 of their pixels, so that a buffer refilled in place is not mistaken for the frame it held).
 
-``video`` (the default) is ``wobble`` on the pairs where its vibration fit finds a vibration
-that goes on into the next pair (:func:`rsfix.methods.flow.wobble.continues`), constant
-velocity where the fit finds one that does not (a multi-frequency shake), and ``accel`` on the
-others where the acceleration also predicts the frame before the window
-(:func:`rsfix.methods.flow.accel.holds_before`; else constant velocity); without a next
-frame (a video's last frame, a two-frame input) it is ``wobble``.
+``video`` (the default) first fits ``jello``'s camera-rotation trajectory to the window of
+pairs around the frame (up to 24 before, 16 frames of look-ahead;
+:func:`rsfix.methods.flow.jello.vibration_kind`), on every frame while it finds a fast vibration
+and on about one in nine where it finds none. A shake at several frequencies (a drone's) is
+corrected with that trajectory; one fast frequency (a motor, the bundled sample) goes to
+``wobble``'s pair fit, which is used on the pairs where its vibration goes on into the next
+pair (:func:`rsfix.methods.flow.wobble.continues`; constant velocity where it does not); the
+others take ``accel`` where the acceleration also predicts the frame before the window
+(:func:`rsfix.methods.flow.accel.holds_before`; else constant velocity). Windows of fewer than
+10 pairs (clips under 11 frames) go to the pair fit as before; without a next frame (a two-frame
+input) it is ``wobble``.
 
 ``jello`` sees a window of up to 24 pairs before the frame and 16 frames after it
 (:mod:`rsfix.methods.flow.jello`); the band observations of each pair are computed once
@@ -39,7 +44,16 @@ import numpy as np
 from rsfix.methods.base import Correction
 from rsfix.methods.flow.accel import holds_before, window_extra
 from rsfix.methods.flow.flows import PairFlows, dis_for, estimate_flows
-from rsfix.methods.flow.jello import LOOKAHEAD, MIN_PAIRS, PAIRS_BEFORE, BandChain, fit_trajectory, vibration_extra
+from rsfix.methods.flow.jello import (
+    LOOKAHEAD,
+    MIN_PAIRS,
+    PAIRS_BEFORE,
+    BandChain,
+    Trajectory,
+    fit_trajectory,
+    vibration_extra,
+    vibration_kind,
+)
 from rsfix.methods.flow.method import (
     FlowMethodConfig,
     _check_frames,
@@ -55,6 +69,7 @@ from rsfix.methods.flow.wobble import VibrationSchedule, WobbleFit
 
 FLOW_CACHE = 3  # pairs whose flows are kept (a three-frame window holds two; video also tests the one before)
 FINGERPRINT = 16  # pixels sampled per side to tell a frame's content from an in-place refill
+REUSE_FRAMES = 3  # frames after a window fit that reuse its trajectory (video; 0: refit every frame)
 
 
 def _fingerprint(frame: np.ndarray) -> bytes:
@@ -67,7 +82,7 @@ class FlowCorrector:
 
     ``name`` is ``cfg.method_name``: "flow", or the motion model's ("wobble", "accel", "video", "jello").
     It runs on the CPU (OpenCV). ``lookahead`` (frames after the corrected one that
-    :meth:`correct_window` takes) is 1 for ``accel`` and ``video``, 16 for ``jello``, else 0.
+    :meth:`correct_window` takes) is 1 for ``accel``, 16 for ``video`` and ``jello``, else 0.
     """
 
     frame_dtype = np.uint8
@@ -76,7 +91,7 @@ class FlowCorrector:
     def __init__(self, cfg: FlowMethodConfig = FlowMethodConfig()) -> None:
         self.cfg = cfg
         self.name = cfg.method_name
-        self.lookahead = {"accel": 1, "video": 1, "jello": LOOKAHEAD}.get(cfg.motion, 0)
+        self.lookahead = {"accel": 1, "video": LOOKAHEAD, "jello": LOOKAHEAD}.get(cfg.motion, 0)
         self._dis = dis_for(cfg)
         # (id a, id b) -> (a, b, their fingerprints, flows): the frames are kept with their flows,
         # so their ids cannot be reused by other arrays while cached.
@@ -88,6 +103,15 @@ class FlowCorrector:
         self._last: tuple[np.ndarray, bytes] | None = None
         self._fit: tuple[PairFlows, WobbleFit] | None = None  # the last pair's flows and their fit
         self._chain = BandChain(_fingerprint, cfg.focal_px)
+        # video: which frames the window's trajectory is fitted on (as the pair fit's schedule), the
+        # last frame it was asked about with its fingerprint (a window that does not follow it starts
+        # anew), and what the last fit said (jello.vibration_kind; "" before the first).
+        self._window_schedule = VibrationSchedule()
+        self._window_last: tuple[np.ndarray, bytes] | None = None
+        self._window_kind = ""
+        # The last trajectory that vibrated at several frequencies, the index in it of the pair
+        # the next frame will be corrected from, and how many more frames may reuse it.
+        self._window_traj: tuple[Trajectory, int, int] | None = None
 
     def describe(self) -> dict[str, object]:
         out: dict[str, object] = {
@@ -107,8 +131,16 @@ class FlowCorrector:
         if self.cfg.motion in ("wobble", "video"):
             out["vibration_fit"] = "every pair while vibration is found; else about one pair in nine"
         if self.cfg.motion == "video":
-            out["window"] = "previous, current and next frame; the first and last frames use wobble's two-frame path"
-            out["vibration_fit"] += "; a vibration is used only where it goes on into the next pair"
+            out["window"] = (
+                f"up to {PAIRS_BEFORE} pairs before the frame and {LOOKAHEAD} frames after it for the "
+                "vibration, the previous, current and next frame for the acceleration; frame 0 and "
+                "two-frame inputs use wobble's two-frame path"
+            )
+            out["vibration_fit"] = (
+                "the window's trajectory on every frame while it vibrates, else about one in nine: several "
+                "frequencies are corrected with it, one goes to wobble's pair fit (used only where it goes on "
+                "into the next pair)"
+            )
         return out
 
     def correct_batch(
@@ -186,9 +218,15 @@ class FlowCorrector:
                 traj = fit_trajectory(pairs, cfg.readout)
                 if traj.vibrates:
                     extra = vibration_extra(traj, i, *before.full(), cfg.readout, tau, cfg.focal_px)
+        pair_fit = cfg.motion == "wobble"
+        if cfg.motion == "video":
+            # The window's trajectory first: a shake at several frequencies is corrected with it
+            # (jello); one fast frequency goes to wobble's pair fit, which refines it; none to accel.
+            extra, kind = self._window_vibration(prev, cur, ahead, before, cfg, tau)
+            pair_fit = kind in ("one", "")
         after = self._pair_flows(cur, ahead[0]) if ahead and cfg.motion in ("accel", "video") else None
         shaking = False
-        if cfg.motion in ("wobble", "video"):
+        if extra is None and pair_fit:
             # video: a vibration must go on into the next pair (wobble.continues), where there is one.
             extra, shaking = self._vibration(prev, cur, before, cfg, tau, after)
         if extra is None and not shaking and after is not None:
@@ -207,6 +245,49 @@ class FlowCorrector:
             cfg = dataclasses.replace(cfg, motion="constant")
         r = run_flow_method(prev, cur, cfg, self._dis, want_flow=want_flow, flows=before, extra=extra)
         return Correction(image=r.image, flow_prev=r.flow_prev, flow_cur=r.flow_cur)
+
+    def _window_vibration(
+        self,
+        prev: np.ndarray,
+        cur: np.ndarray,
+        ahead: Sequence[np.ndarray],
+        flows: PairFlows,
+        cfg: FlowMethodConfig,
+        tau: float,
+    ) -> tuple[list[np.ndarray] | None, str]:
+        """``video``: what the trajectory of the pair's window (``jello``) says about vibration
+        (:func:`rsfix.methods.flow.jello.vibration_kind`, or the last fit's answer on the frames its
+        schedule leaves out; "" where no window has been fitted: fewer than MIN_PAIRS pairs, a
+        two-frame input), with its correction of the pair (prev, cur) where it is "several"."""
+        last = self._window_last
+        if last is None or last[0] is not prev or last[1] != _fingerprint(prev):
+            self._window_schedule, self._window_kind, self._window_traj = VibrationSchedule(), "", None
+        self._window_last = (cur, _fingerprint(cur))
+        reuse = self._window_traj
+        if reuse is not None and reuse[2] > 0 and ahead:
+            # The trajectory fitted a frame or two ago still covers this pair with most of its
+            # look-ahead: it corrects this frame too, at a fraction of a refit.
+            traj, i, left = reuse
+            self._window_traj = (traj, i + 1, left - 1)
+            self._last = (cur, _fingerprint(cur))
+            return vibration_extra(traj, i, *flows.full(), cfg.readout, tau, cfg.focal_px), "several"
+        self._window_traj = None
+        # Fitted on every frame while it finds a fast vibration, else on about one in nine (the
+        # schedule; the frames left out keep the last answer): the band observations and the fit
+        # cost ~20 ms a frame at 640x480.
+        if not self._window_schedule.take():
+            return None, self._window_kind
+        pairs, i = self._chain.window([prev, cur, *ahead])
+        if len(pairs) < MIN_PAIRS:
+            return None, ""
+        traj = fit_trajectory(pairs, cfg.readout)
+        self._window_kind = vibration_kind(traj)
+        self._window_schedule.record(self._window_kind != "none")
+        if self._window_kind != "several":
+            return None, self._window_kind
+        self._window_traj = (traj, i + 1, REUSE_FRAMES)
+        self._last = (cur, _fingerprint(cur))  # the pair fit's schedule goes on from here
+        return vibration_extra(traj, i, *flows.full(), cfg.readout, tau, cfg.focal_px), "several"
 
     def _vibration(
         self,

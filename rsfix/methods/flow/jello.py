@@ -19,15 +19,15 @@ from) and the same increment columns and greedy step (:func:`rsfix.methods.flow.
 
 Fitting (:func:`fit_trajectory`): the spline first, then greedily up to ``N_SINES`` frequencies
 per axis from the readout estimator's grid (0.04-4 cycles per frame period), each the one that
-removes the most residual energy. A frequency is taken only while that energy stands at least
-``PEAK_RATIO`` times above the median over all candidate frequencies: a true vibration makes a
-sharp peak (measured 270-1600x on drone clips and the bundled sample), parallax and flow
-errors that a sinusoid happens to fit a flat spectrum (8-60x on car and walking clips, where
-taking them cost up to 5 dB). Frequencies whose frame-to-frame gain ``2 |sin(pi f)|`` is below
-``MIN_GAIN`` are not candidates: near whole cycles per frame period a vibration moves every frame
-alike, frame-to-frame flow cannot see it, and a free sinusoid there fits noise instead.
-Tremor at 0.2-0.4 cycles per frame stays a candidate: left out, its aliases 1 +- f were taken
-in its place (walking clips lost 0.7 dB).
+removes the most residual energy, refined to ``REFINE_STEP`` within a grid step either side. A
+frequency is taken only while that energy stands at least ``PEAK_RATIO`` times above the median
+over all candidate frequencies: a true vibration makes a sharp peak (measured 270-1600x on drone
+clips and the bundled sample), parallax and flow errors that a sinusoid happens to fit a flat
+spectrum (8-60x on car and walking clips, where taking them cost up to 5 dB). Frequencies whose
+frame-to-frame gain ``2 |sin(pi f)|`` is below ``MIN_GAIN`` are not candidates: near whole
+cycles per frame period a vibration moves every frame alike, frame-to-frame flow cannot see it,
+and a free sinusoid there fits noise instead. Tremor at 0.2-0.4 cycles per frame stays a
+candidate: left out, its aliases 1 +- f were taken in its place (walking clips lost 0.7 dB).
 
 Correcting (:func:`vibration_extra`): for the pair (k - 1, k), the change the sinusoids make to
 each pixel's displacement to the target time, as ``wobble`` computes it
@@ -40,8 +40,10 @@ Measured (``benchmarks/video_motion.py --seed 4000``, fresh realistic clips, 32 
 640x480, readout told; docs/flow-method.md has the table): drones +0.55 dB over ``flow``
 (residual 1.98 -> 1.29 px), walks and pans +0.03-0.04, cars -0.26 (one clip -0.69: a pitch
 pair at 0.18 and 0.86 cycles per frame, aliases of each other, taken as vibration); the
-bundled sample 30.8 dB against ``wobble``'s 32.6, so it is not the default (``video``, which keeps
-``wobble``'s fit, is).
+bundled sample 30.8 dB against ``wobble``'s 32.6, so it is not the default. ``video`` (the
+default) uses this model's correction where the window vibrates at several frequencies
+(:func:`vibration_kind`) and ``wobble``'s where at one. With the off-grid refinement (session
+14): drones +1.11 dB over ``flow`` on 8 clips (+0.99 without it).
 """
 
 from __future__ import annotations
@@ -59,6 +61,7 @@ from rsfix.methods.flow.geometry import resize_flow
 from rsfix.methods.flow.method import model_grid
 from rsfix.methods.flow.readout import (
     DIS_PRESET,
+    FREQ_STEP,
     FREQS,
     MIN_BAND_WEIGHT,
     band_rotations,
@@ -74,6 +77,8 @@ WORK_WIDTH = 320  # columns the band observations are computed on (as the readou
 N_SINES = 4  # sinusoids per axis at most
 MIN_GAIN = 0.8  # candidate frequencies need a frame-to-frame gain 2 |sin(pi f)| of at least this
 PEAK_RATIO = 100.0  # a sinusoid's energy over the median candidate's below which none is taken
+REFINE_SPAN = FREQ_STEP  # a chosen grid frequency is refined within one grid step either side
+REFINE_STEP = 0.0025  # cycles per frame period between the refined candidates
 KNOT = 4.0  # frame periods between the smooth part's spline knots
 PAIRS_BEFORE = 24  # pairs before the corrected one in its window (12: 0.3-1 dB less on drone clips)
 LOOKAHEAD = 16  # frames after the corrected one in its window (a 41-pair window: 1.4 s at 30 fps)
@@ -83,6 +88,8 @@ CAUCHY_MAD = 2.0  # Cauchy scale of the final refit, in robust standard deviatio
 MODEL_GRID = 64  # longest side of the grid the correction is evaluated on (13 rows per cycle at 3.7 per frame)
 TABLE_SIZE = 2048  # samples of the trajectory over a pair (~170 per cycle at 4 cycles per frame)
 TABLE_MARGIN = 0.5  # frame periods tabulated beyond the pair's rows, for matches that leave them
+FAST_FREQ = 1.0  # video takes a window's vibration only with a component at least this fast (cycles per frame period)
+SAME_FREQ = 0.05  # frequencies closer than this count as one shake (the greedy step can split one in two)
 
 
 @dataclass
@@ -208,25 +215,39 @@ def _spline_knots(lo: float, hi: float) -> np.ndarray:
 
 
 def _fit_axis(
-    d: np.ndarray, w: np.ndarray, base: np.ndarray, cand: np.ndarray, freqs: np.ndarray
+    d: np.ndarray,
+    w: np.ndarray,
+    base: np.ndarray,
+    cand: np.ndarray,
+    freqs: np.ndarray,
+    times: tuple[np.ndarray, np.ndarray],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """One axis: greedy sinusoids (module docstring), then a Cauchy refit.
+    """One axis: greedy sinusoids (module docstring), each refined off the grid, then a Cauchy refit.
 
     d [M] increments (rad), w [M] weights, base [M, C] spline increment columns, cand [F, M]
-    complex increment columns of ``freqs`` [F]. Returns (spline coefficients [C], chosen
-    frequencies [K], their coefficients [K, 2]).
+    complex increment columns of ``freqs`` [F], times (t1, t2) [M] each the increments' start
+    and end times. Returns (spline coefficients [C], chosen frequencies [K], their coefficients [K, 2]).
     """
     sw = np.sqrt(w)
     y = d * sw
     c, gram = weighted_candidates(cand, sw)
     cols, chosen = [base], []
     for _ in range(N_SINES):
-        gain = frequency_gains(y, orth(np.concatenate(cols, 1) * sw[:, None]), c, gram)
+        q = orth(np.concatenate(cols, 1) * sw[:, None])
+        gain = frequency_gains(y, q, c, gram)
         j = int(np.argmax(gain))
         if gain[j] < PEAK_RATIO * np.median(gain):
             break
-        chosen.append(j)
-        cols.append(np.stack([cand[j].real, cand[j].imag], 1))
+        # The grid frequency nearest the vibration is up to half a step off, which over a 41-pair
+        # window drifts 0.4 cycles from one end to the other: the greedy step then spent a second
+        # sinusoid on the neighbouring grid frequency (2.34 and 2.36 for one shake at 2.35). So the
+        # best frequency within a grid step either side is taken instead.
+        fine = freqs[j] + np.arange(-REFINE_SPAN, REFINE_SPAN + 1e-9, REFINE_STEP)
+        fine_cols = sine_columns(*times, fine)
+        fc, fgram = weighted_candidates(fine_cols, sw)
+        jj = int(np.argmax(frequency_gains(y, q, fc, fgram)))
+        chosen.append(float(fine[jj]))
+        cols.append(np.stack([fine_cols[jj].real, fine_cols[jj].imag], 1))
     x = np.concatenate(cols, 1)
     wt = w.copy()
     for _ in range(IRLS_ITERS):
@@ -236,7 +257,7 @@ def _fit_axis(
         scale = 1.4826 * np.median(np.abs(res[w > 0])) + 1e-12 if np.any(w > 0) else 1.0
         wt = w / (1.0 + (res / (CAUCHY_MAD * scale)) ** 2)
     n = base.shape[1]
-    return beta[:n], freqs[chosen], beta[n:].reshape(-1, 2)
+    return beta[:n], np.array(chosen), beta[n:].reshape(-1, 2)
 
 
 def fit_trajectory(pairs: Sequence[PairBands], gamma: float) -> Trajectory:
@@ -253,8 +274,24 @@ def fit_trajectory(pairs: Sequence[PairBands], gamma: float) -> Trajectory:
     freqs = FREQS[2 * np.abs(np.sin(np.pi * FREQS)) >= MIN_GAIN]
     cand = sine_columns(t1, t2, freqs)
     for a in range(3):
-        traj.spline[a], traj.freqs[a], traj.sines[a] = _fit_axis(delta[:, a], w, base, cand, freqs)
+        traj.spline[a], traj.freqs[a], traj.sines[a] = _fit_axis(delta[:, a], w, base, cand, freqs, (t1, t2))
     return traj
+
+
+def vibration_kind(traj: Trajectory) -> str:
+    """What the window's trajectory says about vibration, for ``video``: "several" when it vibrates
+    at two or more distinct frequencies (over all its axes), one of them at least ``FAST_FREQ``
+    cycles per frame period (the multi-frequency jello no single pair pins down, which ``video``
+    corrects with this model); "one" when its only fast frequency is a single one (on any number
+    of axes: ``wobble``'s pair fit refines that photometrically, the bundled sample 32.6 dB against
+    this model's 30.8); "none" when it has no fast sinusoid (slow ones, hand tremor or engine and
+    road at 8-15 Hz, stay with ``accel``, which gained there while this model did not;
+    docs/flow-method.md).
+    """
+    f = np.sort(np.concatenate([np.asarray(a, dtype=np.float64) for a in traj.freqs]))
+    if not len(f) or f[-1] < FAST_FREQ:
+        return "none"
+    return "several" if np.any(np.diff(f) > SAME_FREQ) else "one"
 
 
 def vibration_extra(
@@ -305,6 +342,7 @@ __all__ = [
     "Trajectory",
     "fit_trajectory",
     "pair_bands",
+    "vibration_kind",
     "vibration_extra",
     "work_grey",
 ]

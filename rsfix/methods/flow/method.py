@@ -70,7 +70,8 @@ class FlowMethodConfig:
             trajectory with several vibration frequencies across a window of pairs
             (:mod:`rsfix.methods.flow.jello`; through :class:`FlowCorrector` only, which
             holds the window; a lone pair is corrected as ``wobble``), or ``video``:
-            ``wobble``'s fit where it finds vibration, else ``accel`` (through
+            ``jello``'s window trajectory where it vibrates at several frequencies,
+            ``wobble``'s pair fit where it vibrates at one, else ``accel`` (through
             :class:`FlowCorrector`; a lone pair is corrected as ``wobble``; the default).
         focal_px: focal length in pixels for ``wobble`` (None: the frame width).
         finest_scale: DIS finest pyramid level (0 = full resolution, 1 = half, ...; None:

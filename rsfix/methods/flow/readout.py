@@ -420,7 +420,8 @@ def _fit_axis(d: np.ndarray, w: np.ndarray, base: np.ndarray, cand: np.ndarray, 
 
     d [M] increments in noise units, w [M] weights (0 = unused), base [M, C] the spline and
     nuisance columns, cand [M, 2F] the weighted candidate columns (cosine and sine increment
-    of each frequency, times sqrt(w)) and cand_gram [F, 2, 2] their per-frequency Gram blocks.
+    of each frequency, times sqrt(w)) and cand_gram [F, 3] their per-frequency Gram blocks
+    (:func:`weighted_candidates`).
     Each greedy step adds the frequency whose two columns, orthogonalised against the columns
     chosen so far (q, orthonormal), remove the most residual energy: with r orthogonal to q,
     the gain is b^T G^-1 b with b = C_f^T r and G = C_f^T C_f - (q^T C_f)^T (q^T C_f).
@@ -448,23 +449,29 @@ def _fit_axis(d: np.ndarray, w: np.ndarray, base: np.ndarray, cand: np.ndarray, 
 def weighted_candidates(sines: np.ndarray, sw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The candidate columns of :func:`_fit_axis`: complex increment columns ``sines`` [F, M]
     times the square-root weights ``sw`` [M] as [M, 2F] (cosine, sine of each frequency,
-    interleaved), and their per-frequency Gram blocks [F, 2, 2]."""
+    interleaved), and their per-frequency Gram blocks [F, 3] (the cosine-cosine, cosine-sine
+    and sine-sine products: each block is symmetric 2x2)."""
+    re, im = sines.real * sw, sines.imag * sw
     cand = np.empty((len(sw), 2 * len(sines)))
-    cand[:, 0::2] = (sines.real * sw).T
-    cand[:, 1::2] = (sines.imag * sw).T
-    c3 = cand.reshape(len(sw), -1, 2)
-    return cand, np.einsum("mfk,mfl->fkl", c3, c3)
+    cand[:, 0::2] = re.T
+    cand[:, 1::2] = im.T
+    # Row-wise products, not an einsum over [M, F, 2, 2]: this ran at a fifth of the time.
+    return cand, np.stack([(re * re).sum(1), (re * im).sum(1), (im * im).sum(1)], 1)
 
 
 def frequency_gains(y: np.ndarray, q: np.ndarray, cand: np.ndarray, cand_gram: np.ndarray) -> np.ndarray:
     """The residual energy [F] each candidate frequency would remove from the weighted data y [M]
-    beside the orthonormal columns q [M, r] already chosen (see :func:`_fit_axis`)."""
-    nf = cand.shape[1] // 2
+    beside the orthonormal columns q [M, r] already chosen (see :func:`_fit_axis`): b^T G^-1 b
+    per frequency, with the 2x2 G inverted in closed form."""
     r = y - q @ (q.T @ y)
-    proj = (q.T @ cand).reshape(q.shape[1], nf, 2)
-    gram = cand_gram - np.einsum("pfk,pfl->fkl", proj, proj) + 1e-9 * np.eye(2)
-    bvec = (r @ cand).reshape(nf, 2)
-    return np.einsum("fk,fk->f", bvec, np.linalg.solve(gram, bvec[..., None])[..., 0])
+    proj = q.T @ cand  # [r, 2F]
+    p0, p1 = proj[:, 0::2], proj[:, 1::2]
+    g00 = cand_gram[:, 0] - (p0 * p0).sum(0) + 1e-9
+    g01 = cand_gram[:, 1] - (p0 * p1).sum(0)
+    g11 = cand_gram[:, 2] - (p1 * p1).sum(0) + 1e-9
+    b = r @ cand
+    b0, b1 = b[0::2], b[1::2]
+    return (g11 * b0 * b0 - 2.0 * g01 * b0 * b1 + g00 * b1 * b1) / (g00 * g11 - g01 * g01)
 
 
 def _pair_costs(

@@ -234,7 +234,9 @@ def _basis(t: torch.Tensor, w: float | torch.Tensor) -> torch.Tensor:
     ``w`` is one angular frequency or a tensor [F, 1] of them (then the result is [F, N, 4]).
     """
     w = torch.as_tensor(w, dtype=t.dtype)
-    wt, dt = w * t, (t - 1.0).expand(torch.broadcast_shapes(w.shape, t.shape))
+    wt = w * t
+    # expand_as, not torch.broadcast_shapes: its first call imports torch._refs (~0.5 s a process).
+    dt = (t - 1.0).expand_as(wt)
     return torch.stack([dt, 0.5 * dt**2, torch.sin(wt) - torch.sin(w), torch.cos(wt) - torch.cos(w)], -1)
 
 
