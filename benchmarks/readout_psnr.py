@@ -12,13 +12,19 @@ recoverable-pixel mask), through the streaming pipeline. Columns:
 
 - ``as is``: the RS frame itself;
 - ``default``: ``rsfix correct`` as a user runs it (``--method auto``, readout auto);
-- ``flow 1.0``: ``--method flow --readout 1.0`` (what "cannot tell" falls back to);
+- ``flow 1.0``: ``--method flow --readout 1.0`` (what "cannot tell" fell back to before session 15);
 - ``flow auto``: ``--method flow`` with the estimate;
 - ``flow told``: ``--method flow`` told the true readout.
 
 Run (one core per process is enough; the clips are rendered first):
     PYTHONPATH=. python benchmarks/readout_psnr.py                    # 2 clips per kind, 32 frames, 640x480
     PYTHONPATH=. python benchmarks/readout_psnr.py --clips 1 --kinds pan_turn --seed 9000
+    PYTHONPATH=. python benchmarks/readout_psnr.py --clips 2 --seed 8100 --fixed 0.5 0.6 0.7 0.8 0.9 1.0
+
+``--fixed R...`` measures instead what a readout guessed without looking costs: per clip,
+``--method flow`` with each fixed readout against the same told the truth (no estimate, no
+default), the loss curve behind the fallback of a video that cannot tell
+(:data:`rsfix.methods.readout.VIDEO_FALLBACK`; docs/flow-method.md, "A video's fallback").
 
 Prints one line per clip (truth, estimate, the readout used, PSNR per column) and a table per
 kind plus the mean over all clips.
@@ -49,17 +55,43 @@ def corrected(frames: list[np.ndarray], method: str, readout: float) -> list[np.
     return [c.image for c in correct_frames(frames, build_corrector(method, readout=readout))]
 
 
+def fixed_losses(args: argparse.Namespace) -> None:
+    """Per kind, the mean PSNR loss (dB) of ``flow`` at each fixed readout against ``flow`` told
+    the truth (each clip printed as it is done)."""
+    losses: dict[str, list[list[float]]] = {}
+    for kind, seed, gamma in clip_plan(args):
+        clip = render_clip(seed, kind, args.frames, width=args.width, height=args.height, gamma=gamma, textures="val")
+        frames, truth, masks = [to_u8(x) for x in clip["rs"]], [to_u8(x) for x in clip["gs_f"]], list(clip["mask"])
+        told = mean_psnr(corrected(frames, "flow", gamma), truth, masks)
+        row = [mean_psnr(corrected(frames, "flow", r), truth, masks) - told for r in args.fixed]
+        losses.setdefault(kind, []).append(row)
+        print(
+            f"{kind:9s} seed {seed} readout {gamma:.3f} told {told:.2f}  "
+            + "  ".join(f"{r:g}: {d:+.2f}" for r, d in zip(args.fixed, row)),
+            flush=True,
+        )
+    print("\n| kind | clips | " + " | ".join(f"flow {r:g} - told" for r in args.fixed) + " |")
+    print("|---|---|" + "---|" * len(args.fixed))
+    everything = [r for v in losses.values() for r in v]
+    for kind, v in [*losses.items(), ("all", everything)]:
+        print(f"| {kind} | {len(v)} | " + " | ".join(f"{d:+.2f}" for d in np.mean(v, axis=0)) + " |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_clip_arguments(ap, frames=32, seed=8000)
+    ap.add_argument("--fixed", type=float, nargs="+", help="readouts to score against told, instead of the estimate")
     args = ap.parse_args()
     print(f"{cpu_model()}; {args.frames} frames of {args.width}x{args.height} per clip")
+    if args.fixed:
+        fixed_losses(args)
+        return
     rows: dict[str, list[dict[str, float]]] = {}
     for kind, seed, gamma in clip_plan(args):
         clip = render_clip(seed, kind, args.frames, width=args.width, height=args.height, gamma=gamma, textures="val")
         frames, truth, masks = [to_u8(x) for x in clip["rs"]], [to_u8(x) for x in clip["gs_f"]], list(clip["mask"])
         est = estimate_readout(frames)
-        used = correction_readout(est)[0]
+        used = correction_readout(est, video=True)[0]
         row = {
             "truth": gamma,
             "used": used,

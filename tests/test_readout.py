@@ -54,21 +54,33 @@ def test_single_pair_cannot_tell() -> None:
     assert est.value is None and "2 frames" in est.reason
 
 
-def test_cannot_tell_corrects_with_the_largest_readout_the_footage_still_fits() -> None:
-    """A "cannot tell" falls back to 1.0 only where the footage fits 1.0: footage that fits readouts
-    up to 0.65 only is corrected with 0.65, and the note says why; every other answer is kept."""
+def test_cannot_tell_corrects_a_video_with_the_fallback_nearest_what_the_footage_fits() -> None:
+    """A video's "cannot tell" falls back to VIDEO_FALLBACK, clamped into the readouts the footage
+    still fits (footage that fits readouts up to 0.65 only is corrected with 0.65), and the note
+    says why; a two-frame input keeps 1.0, the datasets' convention; every other answer is kept."""
     from rsfix.methods.flow.readout import ReadoutEstimate
-    from rsfix.methods.readout import FALLBACK, ReadoutSpec, resolve_readout
+    from rsfix.methods.readout import FALLBACK, VIDEO_FALLBACK, ReadoutSpec, resolve_readout
 
-    def resolved(est: ReadoutEstimate):
-        return resolve_readout(ReadoutSpec(auto=True), [], 30.0, estimate=lambda: (est, "the whole clip"))
+    video, pair = [np.zeros((8, 8, 3), np.uint8)] * 3, [np.zeros((8, 8, 3), np.uint8)] * 2
+
+    def resolved(est: ReadoutEstimate, frames: list = video):
+        return resolve_readout(ReadoutSpec(auto=True), frames, 30.0, estimate=lambda: (est, "the whole clip"))
 
     low = resolved(ReadoutEstimate(None, (0.05, 0.65), "cannot tell: readouts from 0.05 to 0.65 ..."))
     assert (low.value, low.source, low.interval) == (0.65, "fallback", (0.05, 0.65))
-    assert any("0.65 (21.7 ms), the largest readout it fits, not 1" in n for n in low.notes), low.notes
-    flat = resolved(ReadoutEstimate(None, (0.0, 1.0), "cannot tell: the camera moves smoothly"))
-    assert (flat.value, flat.source) == (FALLBACK, "fallback")
-    assert any(f"using {FALLBACK:g} of the frame period" in n for n in flat.notes), flat.notes
+    assert any(f"0.65 (21.7 ms), the readout nearest {VIDEO_FALLBACK:g} it fits" in n for n in low.notes), low.notes
+    fast = resolved(ReadoutEstimate(None, (0.9, 1.0), "cannot tell: readouts from 0.90 to 1.00 ..."))
+    assert (fast.value, fast.source) == (0.9, "fallback")
+    flat_est = ReadoutEstimate(None, (0.0, 1.0), "cannot tell: the camera moves smoothly")
+    flat = resolved(flat_est)
+    assert (flat.value, flat.source) == (VIDEO_FALLBACK, "fallback") and VIDEO_FALLBACK < FALLBACK
+    assert any(f"using {VIDEO_FALLBACK:.2f}" in n and "typical of measured cameras" in n for n in flat.notes)
+    two = resolved(ReadoutEstimate(None, (0.0, 1.0), "cannot tell from 2 frames"), pair)
+    assert (two.value, two.source) == (FALLBACK, "fallback")
+    assert any(f"using {FALLBACK:g} of the frame period" in n for n in two.notes), two.notes
+    # A long file whose look-ahead holds only two frames (very large frames) is still a video.
+    big = resolve_readout(ReadoutSpec(auto=True), pair, 30.0, estimate=lambda: (flat_est, "the whole clip"), video=True)
+    assert big.value == VIDEO_FALLBACK
     aliases = resolved(ReadoutEstimate(None, (0.3, 0.7), "cannot tell which", (0.31, 0.68)))
     assert (aliases.value, aliases.source) == (0.68, "estimate")
     value = resolved(ReadoutEstimate(0.55, (0.5, 0.6), "readout 0.55"))
@@ -101,6 +113,7 @@ def test_cli_readout_auto_estimates_a_shaking_clip_and_notes_a_steady_pan(tmp_pa
     from typer.testing import CliRunner
 
     from rsfix.cli.main import app
+    from rsfix.methods.readout import VIDEO_FALLBACK
 
     runner = CliRunner()
     shake = Motion(
@@ -120,7 +133,7 @@ def test_cli_readout_auto_estimates_a_shaking_clip_and_notes_a_steady_pan(tmp_pa
     _write_folder(_clip(0.7, Motion(omega=PAN, velocity=(0.01, -0.005, 0.0)), n_frames=12), tmp_path / "pan")
     r = runner.invoke(app, ["frames", str(tmp_path / "pan"), "-o", str(tmp_path / "o2"), "-m", "flow", "--json"])
     out = json.loads(r.stdout)
-    assert out["readout"] == 1.0 and any(n.startswith("readout: cannot tell") for n in out["notes"])
+    assert out["readout"] == VIDEO_FALLBACK and any(n.startswith("readout: cannot tell") for n in out["notes"])
     assert out["readout_source"] == "fallback"
 
 

@@ -401,6 +401,26 @@ def test_jello_fit_finds_the_frequencies_of_a_known_trajectory() -> None:
     assert np.sqrt(np.mean(err**2)) < 0.1 * amp
 
 
+def test_jello_correction_from_a_few_columns_is_the_correction_of_every_column(monkeypatch: pytest.MonkeyPatch) -> None:
+    import rsfix.methods.flow.jello as jello
+
+    freqs, amp = np.array([[1.66, 3.3], [2.28, 1.5], [1.3, 2.7]]), 4e-3  # roll included: varies along rows
+    traj = jello.fit_trajectory(
+        _bands(lambda t: amp * np.sin(2 * np.pi * freqs[None, :, :] * t[:, None, None]).sum(-1), 30, 0.7, 2e-5), 0.7
+    )
+    ys, xs = np.mgrid[0:480, 0:640].astype(np.float32)
+    f01 = np.stack([6 + 3 * np.sin(xs / 90), 1 + ys / 240], -1).astype(np.float32)  # a pan with parallax
+    f10 = -f01
+    few = jello.vibration_extra(traj, 12, f01, f10, 0.7, 1.0)
+    monkeypatch.setattr(jello, "EXTRA_COLUMNS", None)
+    every = jello.vibration_extra(traj, 12, f01, f10, 0.7, 1.0)
+    for a, b in zip(few, every):
+        # In pixels of the 64-wide grid (x10 in the frame): the shake moves rows by ~0.5, the
+        # columns left out change that by less than 0.005.
+        assert a.shape == b.shape == (48, 64, 2) and np.abs(b).max() > 0.2
+        assert np.abs(a - b).max() < 0.005, np.abs(a - b).max()
+
+
 def test_jello_fit_takes_no_sinusoid_from_smooth_motion_and_noise() -> None:
     from rsfix.methods.flow.jello import fit_trajectory
 

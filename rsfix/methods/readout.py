@@ -3,7 +3,8 @@
 ``--readout 0.8`` is 80 % of the frame period; ``--readout 24ms`` is what camera databases and
 Gyroflow state (converted with the input's frame rate: 24 ms at 30 fps is 0.72); ``--readout
 auto`` estimates it from the input's first frames (:func:`rsfix.methods.flow.readout.estimate_readout`)
-and falls back to :data:`FALLBACK` with a note where the motion cannot tell it (a steady pan).
+and falls back with a note where the motion cannot tell it (a steady pan): to
+:data:`VIDEO_FALLBACK` for a video, to :data:`FALLBACK` for a two-frame input.
 """
 
 from __future__ import annotations
@@ -21,7 +22,13 @@ if TYPE_CHECKING:
     from rsfix.methods.flow.readout import ReadoutEstimate
     from rsfix.video.camera import CameraMode
 
-FALLBACK = 1.0  # the full frame period: the datasets' and SUNet's convention, rsfix's old default
+FALLBACK = 1.0  # the full frame period: the datasets' and SUNet's convention; two-frame inputs
+# Videos whose motion cannot tell: published measurements of 25 camera modes put the readout at
+# 0.19-0.98 of the frame period (median 0.90; newer sensors 0.45-0.62), and the error a wrong
+# readout costs grows about linearly with its distance: 0.8 is within 0.025 of the least mean
+# distance both over those cameras and over 0.45-0.95, where 1.0 is 0.06 and 0.18 worse
+# (docs/flow-method.md, "A video's fallback").
+VIDEO_FALLBACK = 0.8
 LOOKAHEAD_MAX_FRAMES = 60  # frames ``auto`` looks at (the pipeline also caps their memory)
 _MS = re.compile(r"^\s*([0-9]*\.?[0-9]+)\s*ms\s*$", re.IGNORECASE)
 
@@ -91,22 +98,30 @@ class Resolution:
         }
 
 
-def correction_readout(est: "ReadoutEstimate") -> tuple[float, str]:
+def fallback_readout(video: bool) -> float:
+    """The readout used where the footage cannot tell it: :data:`VIDEO_FALLBACK` for a video,
+    :data:`FALLBACK` for a two-frame input (an image pair, most often a dataset's, whose
+    convention is the full frame period; two frames never show the readout)."""
+    return VIDEO_FALLBACK if video else FALLBACK
+
+
+def correction_readout(est: "ReadoutEstimate", video: bool) -> tuple[float, str]:
     """The readout a correction uses for an estimate, and its source (one of :data:`SOURCES`).
 
     The estimate's value; else, for a one-frequency shake's aliases (each explains the video
-    exactly), the largest, the slowest shake ("estimate"); else :data:`FALLBACK` ("fallback"),
-    clamped into the interval the footage still fits. Where it fits readouts up to 0.65 only,
-    1.0 would contradict the footage, and the interval's upper end is nearer any truth inside it
-    (and was nearer the truth on all three such clips of 56 realistic ones: truths 0.59 / 0.68 /
-    0.73 for upper ends 0.70 / 0.45 / 0.65, the last two where tremor misled the shake fit;
-    docs/flow-method.md). Two-frame inputs and steady motion fit every readout: 1.0 stays.
+    exactly), the largest, the slowest shake ("estimate"); else :func:`fallback_readout`
+    ("fallback"), clamped into the interval the footage still fits. Where it fits readouts up
+    to 0.65 only, 1.0 would contradict the footage, and the interval's upper end is nearer any
+    truth inside it (and was nearer the truth on all three such clips of 56 realistic ones:
+    truths 0.59 / 0.68 / 0.73 for upper ends 0.70 / 0.45 / 0.65, the last two where tremor
+    misled the shake fit; docs/flow-method.md). ``video``: the input has more than two frames.
     """
     if est.value is not None:
         return float(est.value), "estimate"
     if est.alternatives:
         return float(max(est.alternatives)), "estimate"
-    return float(min(FALLBACK, est.interval[1])), "fallback"
+    lo, hi = est.interval
+    return float(np.clip(fallback_readout(video), lo, hi)), "fallback"
 
 
 def resolve_readout(
@@ -117,14 +132,17 @@ def resolve_readout(
     estimate: "Callable[[], tuple[ReadoutEstimate, str]] | None" = None,
     camera: "CameraMode | None" = None,
     profiles_file: "Path | None" = None,
+    video: bool | None = None,
 ) -> Resolution:
     """The readout for one input: the user's milliseconds, else (``auto``) a saved profile of
-    its camera mode, else an estimate from the footage, else :data:`FALLBACK` with a note.
+    its camera mode, else an estimate from the footage, else :func:`fallback_readout` with a note.
 
     ``frames``: its first HxWx3 uint8 RGB frames, top-to-bottom scan (up to ``spec.lookahead``),
     used when no ``estimate`` is given (a pipe). ``estimate``: a whole-file pass returning the
     estimate and a phrase saying what it rests on ("the whole clip (300 frames)").
     Milliseconds are converted with ``fps`` (ValueError if longer than a frame period).
+    ``video``: the input has more than two frames (default: ``frames`` has; a caller that knows
+    the frame count says so, since the head of a very large video may hold only two).
     """
     from rsfix.methods.readout_profiles import ProfileError, find_profile
 
@@ -157,7 +175,10 @@ def resolve_readout(
         basis = f"the first {len(frames)} frames (a pipe is read once; a file is estimated from the whole clip)"
     else:
         return Resolution(FALLBACK, "fallback", None, camera, tuple(notes))
-    value, source = correction_readout(est)
+    # A two-frame input (a pair) keeps the datasets' convention.
+    video = len(frames) > 2 if video is None else video
+    prior = fallback_readout(video)
+    value, source = correction_readout(est, video)
     if est.value is None and est.alternatives:
         notes.append(
             f"readout: {est.reason}; from {basis}; correcting with {value:.2f} ({value * period_ms:.1f} ms), "
@@ -165,11 +186,15 @@ def resolve_readout(
         )
         return Resolution(value, source, est.interval, camera, tuple(notes))
     if est.value is None:
-        using = (
-            f"using {FALLBACK:g} of the frame period"
-            if value == FALLBACK
-            else f"using {value:.2f} ({value * period_ms:.1f} ms), the largest readout it fits, not {FALLBACK:g}"
-        )
+        if value == FALLBACK:
+            using = f"using {FALLBACK:g} of the frame period"
+        elif value == prior:
+            using = (
+                f"using {value:.2f} ({value * period_ms:.1f} ms), typical of measured cameras "
+                f"(most read out in 0.45-0.98 of the frame period), not {FALLBACK:g}"
+            )
+        else:
+            using = f"using {value:.2f} ({value * period_ms:.1f} ms), the readout nearest {prior:g} it fits"
         notes.append(
             f"readout: {est.reason}; from {basis}; {using} "
             "(set --readout R or NNms, or measure it once with rsfix readout --save)"

@@ -3,7 +3,7 @@
 The readout of each input is resolved before its corrector is built (:func:`readout_corrector_for`,
 shared with ``rsfix correct``): the user's value, else a saved profile of the file's camera
 mode, else an estimate from the whole file (a pipe or an image folder: its first frames),
-else 1.0 with a note (:func:`rsfix.methods.readout.resolve_readout`).
+else the fallback (0.8 for a video) with a note (:func:`rsfix.methods.readout.resolve_readout`).
 """
 
 from __future__ import annotations
@@ -51,7 +51,8 @@ def readout_corrector_for(
             camera = read_camera_mode(src)
             estimate = lambda: file_estimate(src, scan, focal_px)  # noqa: E731
             fps = median_frame_rate(src) or info.fps  # VFR: the typical frame, not the container's average
-        r = resolve_readout(spec, frames, fps, estimate=estimate, camera=camera)
+        video = len(frames) > 2 or (info.frames or 0) > 2  # a huge frame's head may hold two
+        r = resolve_readout(spec, frames, fps, estimate=estimate, camera=camera, video=video)
         return build(r.value), list(r.notes), r.details()
 
     return make

@@ -86,6 +86,7 @@ MIN_PAIRS = 10  # windows with fewer pairs (two-frame inputs, short clips) are n
 IRLS_ITERS = 3
 CAUCHY_MAD = 2.0  # Cauchy scale of the final refit, in robust standard deviations of the residuals
 MODEL_GRID = 64  # longest side of the grid the correction is evaluated on (13 rows per cycle at 3.7 per frame)
+EXTRA_COLUMNS = 16  # columns of that grid evaluated, interpolated between (vibration_extra)
 TABLE_SIZE = 2048  # samples of the trajectory over a pair (~170 per cycle at 4 cycles per frame)
 TABLE_MARGIN = 0.5  # frame periods tabulated beyond the pair's rows, for matches that leave them
 FAST_FREQ = 1.0  # video takes a window's vibration only with a component at least this fast (cycles per frame period)
@@ -200,7 +201,11 @@ class Trajectory:
     def rotation(self, t: np.ndarray, vibration: bool = True) -> np.ndarray:
         """S(t) [N, 3] (rad) at times t [N]; without ``vibration`` the spline alone."""
         t = np.asarray(t, dtype=np.float64).ravel()
-        out = self._basis(t) @ self.spline.T
+        # The spline evaluated directly (the left-out first basis function's coefficient is 0):
+        # the design matrix of _basis costs ten times as much for a table of 2,048 times.
+        lo, hi = self.knots[3], self.knots[-4]
+        coef = np.vstack([np.zeros((1, 3)), self.spline.T])
+        out = BSpline(self.knots, coef, 3, extrapolate=False)(np.clip(t, lo, hi - 1e-9))
         if vibration:
             for a in range(3):
                 for f, (c, s) in zip(self.freqs[a], self.sines[a]):
@@ -328,8 +333,8 @@ def vibration_extra(
 
         return r
 
-    full = rotation_extra(local(True), f01, f10, gamma, tau, focal)
-    smooth = rotation_extra(local(False), f01, f10, gamma, tau, focal)
+    full = rotation_extra(local(True), f01, f10, gamma, tau, focal, EXTRA_COLUMNS)
+    smooth = rotation_extra(local(False), f01, f10, gamma, tau, focal, EXTRA_COLUMNS)
     return [a - b for a, b in zip(full, smooth)]
 
 

@@ -577,6 +577,7 @@ def rotation_extra(
     gamma: float,
     tau: float,
     focal: float,
+    columns: int | None = None,
 ) -> list[np.ndarray]:
     """Per frame (0, 1) of a pair the hxwx2 float32 correction of the constant-velocity
     undistortion flow that a camera-rotation trajectory makes.
@@ -586,24 +587,40 @@ def rotation_extra(
     frame k: the trajectory's displacement of p to the global-shutter image at ``tau``, minus
     :func:`displacement_to_target` of the trajectory's own flow at p (module docstring). The
     grid is that of ``f01``/``f10`` (hxwx2, pixels of that grid; ``focal`` in the same
-    pixels); the flows only seed the matched rows' times.
+    pixels); the flows only seed the matched rows' times. ``columns``: evaluate that many
+    evenly spaced columns (the first and last included) and interpolate linearly between them
+    (a rotation's displacement is at most quadratic along a row, whose points share a time);
+    None: every column.
     """
     h, w_img = f01.shape[:2]
     cam = _Camera(w_img, h, gamma, focal)
-    ys, xs = np.mgrid[0:h, 0:w_img]
-    pts = torch.from_numpy(np.stack([xs.ravel(), ys.ravel()], 1).astype(np.float32))
+    full = columns is None or columns >= w_img
+    cols = np.arange(w_img, dtype=np.float32) if full else np.linspace(0, w_img - 1, columns, dtype=np.float32)
+    n = len(cols)
+    xs, ys = np.meshgrid(cols, np.arange(h, dtype=np.float32))
+    pts = torch.from_numpy(np.stack([xs.ravel(), ys.ravel()], 1))
     r_tau = rotation(torch.full((1,), float(tau), dtype=_DT))
     out = []
     with torch.no_grad():
         for k, flow in ((0, f01), (1, f10)):
             d = rotate(rotation(cam.time(pts[:, 1], k)), cam.ray(pts))
-            target = (cam.project(rotate(-r_tau.expand_as(d), d)) - pts).numpy().reshape(h, w_img, 2)
+            target = (cam.project(rotate(-r_tau.expand_as(d), d)) - pts).numpy().reshape(h, n, 2)
             # The other frame's row time depends on the row the point lands in: fixed-point
             # iteration from the measured flow (as _match).
-            y = pts[:, 1] + torch.from_numpy(flow[..., 1].reshape(-1).astype(np.float32))
+            dy = flow[..., 1] if full else lerp_columns(flow[..., 1], cols)
+            y = pts[:, 1] + torch.from_numpy(np.ascontiguousarray(dy, dtype=np.float32).reshape(-1))
             for _ in range(MATCH_ITERS):
                 xy_other = cam.project(rotate(-rotation(cam.time(y, 1 - k)), d))
                 y = xy_other[:, 1]
-            model_flow = (xy_other - pts).numpy().reshape(h, w_img, 2).astype(np.float32)
-            out.append((target - displacement_to_target(model_flow, k, gamma, tau)).astype(np.float32))
+            model_flow = (xy_other - pts).numpy().reshape(h, n, 2).astype(np.float32)
+            extra = (target - displacement_to_target(model_flow, k, gamma, tau)).astype(np.float32)
+            out.append(extra if full else lerp_columns(extra, np.arange(w_img) * (n - 1) / (w_img - 1)))
     return out
+
+
+def lerp_columns(a: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``a`` [h, w, ...] sampled at the fractional columns ``x`` [n] (0 to w - 1) by linear
+    interpolation along its rows: [h, n, ...] float32."""
+    i0 = np.clip(np.floor(x).astype(np.int64), 0, a.shape[1] - 2)
+    frac = (np.asarray(x, np.float32) - i0).astype(np.float32).reshape(1, -1, *([1] * (a.ndim - 2)))
+    return (a[:, i0] * (1 - frac) + a[:, i0 + 1] * frac).astype(np.float32)
