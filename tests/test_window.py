@@ -92,6 +92,27 @@ def test_a_long_look_ahead_gets_the_frames_left_at_the_end() -> None:
     ]
 
 
+class FirstWindowRecorder(WindowRecorder):
+    """A window recorder that also makes frame 0 from frame 1's window."""
+
+    def correct_first_window(self, frames: Sequence[np.ndarray], want_flow: bool = False) -> Correction:
+        self.calls.append(("first-window", [int(f[0, 0, 0]) for f in frames]))
+        return Correction(image=frames[0].copy())
+
+
+@pytest.mark.parametrize(("n", "lookahead", "first"), [(6, 1, [0, 1, 2]), (6, 3, [0, 1, 2, 3, 4]), (3, 3, [0, 1, 2])])
+def test_frame_0_gets_frame_1s_window_where_the_method_takes_it(n: int, lookahead: int, first: list[int]) -> None:
+    rec = FirstWindowRecorder()
+    rec.lookahead = lookahead
+    out = list(correct_frames(numbered(n), rec))
+    assert [int(o.image[0, 0, 0]) for o in out] == list(range(n))
+    assert rec.calls[0] == ("first-window", first)
+    assert rec.calls[1] == ("window", first)  # frame 1: the same frames
+    two = FirstWindowRecorder()
+    list(correct_frames(numbered(2), two))
+    assert two.calls == [("first", [0, 1]), ("pair", [0, 1])]  # no window: the two-frame path
+
+
 def test_two_frames_take_the_two_frame_path() -> None:
     rec = WindowRecorder()
     out = list(correct_frames(numbered(2), rec))
@@ -179,7 +200,8 @@ def test_video_is_accel_where_no_vibration_is_found(pan_turn: dict) -> None:
     video = [c.image for c in correct_frames(pan_turn["rs"], build_corrector("video", readout=0.8))]
     # A smooth pan: wobble's fit finds no vibration, and the acceleration also predicts the
     # frame before each window (accel.holds_before), so every frame with a successor takes it;
-    # the first and last frames are wobble's (here flow's) two-frame path.
+    # the first and last frames are wobble's (here flow's): the last has no successor, and frame
+    # 0, read from frame 1's window, finds no vibration there and keeps constant velocity.
     assert all(np.array_equal(a, v) for a, v in zip(accel[1:-1], video[1:-1]))
     assert np.array_equal(wobble[0], video[0]) and np.array_equal(wobble[-1], video[-1])
 
@@ -319,8 +341,9 @@ def test_jello_removes_multi_frequency_vibration_that_pairs_cannot(drone: dict) 
         m: _scores([c.image for c in correct_frames(drone["rs"], build_corrector(m, readout=0.7))], drone)
         for m in ("flow", "wobble", "jello")
     }
-    # Frame 0 is the two-frame path (wobble's); every later frame has a window of >= 6 pairs.
-    assert scores["jello"][0] == pytest.approx(scores["wobble"][0])
+    # Every frame has a window of >= 6 pairs, frame 0 frame 1's (measured: 25.90 dB there
+    # against wobble's two-frame path 24.96).
+    assert scores["jello"][0] > scores["wobble"][0] + 0.5, scores
     gain = (scores["jello"] - scores["flow"])[1:]
     assert gain.mean() > 1.0 and (scores["jello"] - scores["wobble"])[1:].mean() > 1.0, scores
 
@@ -453,7 +476,7 @@ def test_video_corrects_a_shake_at_several_frequencies_with_the_windows_trajecto
     }
     # Every window of the drone clip vibrates at several frequencies, so video is jello there
     # (a window of 14 frames is the whole clip, so the trajectory video reuses for up to
-    # REUSE_FRAMES frames is the one jello refits); frame 0 is the two-frame path of both.
+    # REUSE_FRAMES frames is the one jello refits); frame 0 is read from frame 1's window by both.
     assert all(np.array_equal(j, v) for j, v in zip(out["jello"], out["video"]))
     chain = BandChain(lambda f: f[::16, ::16].tobytes())
     assert vibration_kind(fit_trajectory(chain.window(drone["rs"])[0], 0.7)) == "several"

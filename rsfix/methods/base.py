@@ -48,7 +48,9 @@ class Corrector(Protocol):
             ``correct_window(frames, want_flow)``, which corrects ``frames[1]`` from the
             window (prev, cur, next 1..lookahead); near the end of a stream it gets the
             frames left (fewer than ``lookahead`` after ``cur``), and the last frame, which
-            has none after it, goes to ``correct_batch``.
+            has none after it, goes to ``correct_batch``. It may also have
+            ``correct_first_window(frames, want_flow)``: frame 0 from frame 1's window
+            (first, second, next 1..lookahead), in place of ``correct_first``.
         frame_dtype: the frames it takes (``np.uint8``).
     """
 

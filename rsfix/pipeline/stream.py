@@ -8,7 +8,8 @@ Frame 0 has no predecessor: it is the corrector's
 :meth:`~rsfix.methods.base.Corrector.correct_first` of the pair (0, 1) -- exactly at frame 0's
 own first scanline for the flow methods and the hybrid, and from the
 time-reversed pair for SUNet (:func:`rsfix.methods.base.correct_first_by_time_reversal`:
-up to one readout later than its nominal time).
+up to one readout later than its nominal time) -- or, for a window method with a
+``correct_first_window``, that call on frame 1's window (0, 1, ..., 1+L).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ class _Job:
     index: int  # output frame index
     prev: np.ndarray  # top-to-bottom frames as the corrector sees them
     cur: np.ndarray
-    first: bool = False  # frame 0: the corrector's correct_first(prev, cur)
+    first: bool = False  # frame 0: the corrector's correct_first(prev, cur) or correct_first_window
     after: tuple[np.ndarray, ...] = ()  # the look-ahead frames after cur (at the end: those left), else ()
 
 
@@ -45,14 +46,16 @@ def _jobs(frames: Iterable[np.ndarray], scan: Scan, lookahead: int = 0) -> Itera
         raise SequenceTooShortError(
             "need at least two frames to correct rolling shutter (got %d)" % (0 if first is None else 1)
         )
-    f0, f1 = to_top_to_bottom(first, scan), to_top_to_bottom(second, scan)
-    yield _Job(0, f0, f1, first=True)
-    # held = [prev, cur, look-ahead frames...]: output frame i needs frames i-1 .. i+lookahead.
-    held = deque([f0, f1])
-    del first, second, f0, f1  # held owns them: dropped frames must not stay alive here
-    i = 1
+    # held = [prev, cur, look-ahead frames...]: output frame i needs frames i-1 .. i+lookahead,
+    # and frame 0 the same window as frame 1.
+    held = deque([to_top_to_bottom(first, scan), to_top_to_bottom(second, scan)])
+    del first, second  # held owns them: dropped frames must not stay alive here
+    i = 0
     while True:
         if len(held) == lookahead + 2:
+            if i == 0:
+                yield _Job(0, held[0], held[1], first=True, after=tuple(held)[2:])
+                i = 1
             yield _Job(i, held[0], held[1], after=tuple(held)[2:])
             held.popleft()
             i += 1
@@ -62,6 +65,9 @@ def _jobs(frames: Iterable[np.ndarray], scan: Scan, lookahead: int = 0) -> Itera
         held.append(to_top_to_bottom(frame, scan))
     # The end of the stream: the remaining frames get what is left of their window (a method
     # with a long look-ahead still sees the frames after them), the last one the pair path.
+    if i == 0:  # a stream shorter than the window
+        yield _Job(0, held[0], held[1], first=True, after=tuple(held)[2:])
+        i = 1
     while len(held) >= 2:
         yield _Job(i, held[0], held[1], after=tuple(held)[2:])
         held.popleft()
@@ -113,7 +119,9 @@ def _run(batch: list[_Job], corrector: Corrector, scan: Scan, want_flow: bool) -
         corrector.correct_batch([j.prev for j in pairs], [j.cur for j in pairs], want_flow=want_flow) if pairs else []
     )
     for job in batch:
-        if job.first:
+        if job.first and job.after and callable(getattr(corrector, "correct_first_window", None)):
+            c = corrector.correct_first_window([job.prev, job.cur, *job.after], want_flow=want_flow)  # type: ignore[attr-defined]
+        elif job.first:
             c = corrector.correct_first(job.prev, job.cur, want_flow=want_flow)
         elif job.after:
             c = corrector.correct_window([job.prev, job.cur, *job.after], want_flow=want_flow)  # type: ignore[attr-defined]

@@ -133,8 +133,8 @@ class FlowCorrector:
         if self.cfg.motion == "video":
             out["window"] = (
                 f"up to {PAIRS_BEFORE} pairs before the frame and {LOOKAHEAD} frames after it for the "
-                "vibration, the previous, current and next frame for the acceleration; frame 0 and "
-                "two-frame inputs use wobble's two-frame path"
+                "vibration, the previous, current and next frame for the acceleration; frame 0 is read "
+                "from frame 1's window; two-frame inputs use wobble's two-frame path"
             )
             out["vibration_fit"] = (
                 "the window's trajectory on every frame while it vibrates, else about one in nine: several "
@@ -169,6 +169,28 @@ class FlowCorrector:
         motion = {"accel": "constant", "jello": "wobble", "video": "wobble"}.get(self.cfg.motion, self.cfg.motion)
         cfg = dataclasses.replace(self.cfg, target_frame=0, motion=motion)
         return self._correct(first, second, (), want_flow, cfg)
+
+    def correct_first_window(self, frames: Sequence[np.ndarray], want_flow: bool = False) -> Correction:
+        """A video's frame 0, at its own target scanline, from frame 1's window (first, second,
+        next, ...: HxWx3 uint8 RGB top-to-bottom frames of one size). ``video`` and ``jello``
+        read the window as they do for frame 1 (``video``: the trajectory where it vibrates at
+        several frequencies, wobble's pair fit where at one, constant velocity where at none), and
+        frame 1, which comes from the same pair and frames next, goes on with that fit; the other
+        motions, and two frames, are :meth:`correct_first` (measured: docs/flow-method.md, "The
+        `video` motion model")."""
+        if self.cfg.motion not in ("video", "jello") or len(frames) < 3:
+            return self.correct_first(frames[0], frames[1], want_flow)
+        first = frames[0]
+        c = self._correct(first, frames[1], frames[2:], want_flow, dataclasses.replace(self.cfg, target_frame=0))
+        # Frame 1 is the same pair and window: the window's schedule and trajectory go on from
+        # frame 0 rather than anew, so its fit is not repeated. Wobble's schedule starts anew
+        # there, as before: frame 1 takes the pair's cached fit and its verdict (a vibration that
+        # does not go on into the next pair keeps constant velocity, not the acceleration).
+        self._window_last = (first, _fingerprint(first))
+        if self._window_traj is not None:  # frame 1 takes it as its own fit: the reuse after it stays
+            traj, i, left = self._window_traj
+            self._window_traj = (traj, i - 1, left + 1)
+        return c
 
     def _pair_flows(self, a: np.ndarray, b: np.ndarray) -> PairFlows:
         """The DIS flows of (a, b), from the cache when this pair of frame objects was seen."""
@@ -229,7 +251,7 @@ class FlowCorrector:
         if extra is None and pair_fit:
             # video: a vibration must go on into the next pair (wobble.continues), where there is one.
             extra, shaking = self._vibration(prev, cur, before, cfg, tau, after)
-        if extra is None and not shaking and after is not None:
+        if extra is None and not shaking and after is not None and cfg.target_frame == 1:
             # video: no vibration found here (or not fitted), so the acceleration the next frame
             # shows. Without a next frame (a video's last, a two-frame input) this is wobble. A
             # pair that shakes in a way one sinusoid does not follow keeps constant velocity: a
@@ -237,7 +259,10 @@ class FlowCorrector:
             # and one-frequency clips whose fits wobble accepts: constant velocity 0.1 dB
             # better per frame, docs/flow-method.md). And only where the acceleration also
             # predicts the frame before the window (where a vibration no fit follows makes it
-            # alias, it does not; accel.holds_before).
+            # alias, it does not; accel.holds_before). Not for a target in the earlier frame (a
+            # video's frame 0): the acceleration is the middle frame's, and carried back to frame
+            # 0's first row it was worth -2.7 to +3.4 dB on four car clips (mean +0.18 over ten
+            # smooth clips); constant velocity there is what wobble's pair fit gave it before.
             earlier = self._ending_at(prev) if cfg.motion == "video" else None
             if earlier is None or holds_before(earlier, before, after, cfg.readout, cfg.consistency_px):
                 extra = window_extra(before, after, cfg.readout, tau, cfg.consistency_px)
