@@ -111,10 +111,10 @@ def correction_readout(est: "ReadoutEstimate", video: bool) -> tuple[float, str]
     The estimate's value; else, for a one-frequency shake's aliases (each explains the video
     exactly), the largest, the slowest shake ("estimate"); else :func:`fallback_readout`
     ("fallback"), clamped into the interval the footage still fits. Where it fits readouts up
-    to 0.65 only, 1.0 would contradict the footage, and the interval's upper end is nearer any
-    truth inside it (and was nearer the truth on all three such clips of 56 realistic ones:
-    truths 0.59 / 0.68 / 0.73 for upper ends 0.70 / 0.45 / 0.65, the last two where tremor
-    misled the shake fit; docs/flow-method.md). ``video``: the input has more than two frames.
+    to 0.65 only, the fallback would contradict the footage, and the interval's end is nearer
+    any truth inside it (the upper end was nearer than 1.0 on all three such clips of 56
+    realistic ones: truths 0.59 / 0.68 / 0.73 for upper ends 0.70 / 0.45 / 0.65, the last two
+    where tremor misled the shake fit; docs/flow-method.md). ``video``: more than two frames.
     """
     if est.value is not None:
         return float(est.value), "estimate"
