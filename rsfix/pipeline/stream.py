@@ -14,6 +14,7 @@ up to one readout later than its nominal time) -- or, for a window method with a
 
 from __future__ import annotations
 
+import itertools
 from collections import deque
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
@@ -50,12 +51,11 @@ def _jobs(frames: Iterable[np.ndarray], scan: Scan, lookahead: int = 0) -> Itera
     # and frame 0 the same window as frame 1.
     held = deque([to_top_to_bottom(first, scan), to_top_to_bottom(second, scan)])
     del first, second  # held owns them: dropped frames must not stay alive here
-    i = 0
+    held.extend(to_top_to_bottom(f, scan) for f in itertools.islice(it, lookahead))
+    yield _Job(0, held[0], held[1], first=True, after=tuple(held)[2:])
+    i = 1
     while True:
         if len(held) == lookahead + 2:
-            if i == 0:
-                yield _Job(0, held[0], held[1], first=True, after=tuple(held)[2:])
-                i = 1
             yield _Job(i, held[0], held[1], after=tuple(held)[2:])
             held.popleft()
             i += 1
@@ -65,9 +65,6 @@ def _jobs(frames: Iterable[np.ndarray], scan: Scan, lookahead: int = 0) -> Itera
         held.append(to_top_to_bottom(frame, scan))
     # The end of the stream: the remaining frames get what is left of their window (a method
     # with a long look-ahead still sees the frames after them), the last one the pair path.
-    if i == 0:  # a stream shorter than the window
-        yield _Job(0, held[0], held[1], first=True, after=tuple(held)[2:])
-        i = 1
     while len(held) >= 2:
         yield _Job(i, held[0], held[1], after=tuple(held)[2:])
         held.popleft()

@@ -180,17 +180,7 @@ class FlowCorrector:
         `video` motion model")."""
         if self.cfg.motion not in ("video", "jello") or len(frames) < 3:
             return self.correct_first(frames[0], frames[1], want_flow)
-        first = frames[0]
-        c = self._correct(first, frames[1], frames[2:], want_flow, dataclasses.replace(self.cfg, target_frame=0))
-        # Frame 1 is the same pair and window: the window's schedule and trajectory go on from
-        # frame 0 rather than anew, so its fit is not repeated. Wobble's schedule starts anew
-        # there, as before: frame 1 takes the pair's cached fit and its verdict (a vibration that
-        # does not go on into the next pair keeps constant velocity, not the acceleration).
-        self._window_last = (first, _fingerprint(first))
-        if self._window_traj is not None:  # frame 1 takes it as its own fit: the reuse after it stays
-            traj, i, left = self._window_traj
-            self._window_traj = (traj, i - 1, left + 1)
-        return c
+        return self._correct(frames[0], frames[1], frames[2:], want_flow, dataclasses.replace(self.cfg, target_frame=0))
 
     def _pair_flows(self, a: np.ndarray, b: np.ndarray) -> PairFlows:
         """The DIS flows of (a, b), from the cache when this pair of frame objects was seen."""
@@ -283,17 +273,25 @@ class FlowCorrector:
         """``video``: what the trajectory of the pair's window (``jello``) says about vibration
         (:func:`rsfix.methods.flow.jello.vibration_kind`, or the last fit's answer on the frames its
         schedule leaves out; "" where no window has been fitted: fewer than MIN_PAIRS pairs, a
-        two-frame input), with its correction of the pair (prev, cur) where it is "several"."""
+        two-frame input), with its correction of the pair (prev, cur) where it is "several".
+
+        The next frame is corrected from the next pair, or, after a video's frame 0 (target in
+        the earlier frame), from this same pair and window: frame 1 then goes on with frame 0's
+        schedule and trajectory rather than refitting them. (Wobble's schedule starts anew
+        there, as before: frame 1 takes the pair's cached fit and its verdict.)
+        """
         last = self._window_last
         if last is None or last[0] is not prev or last[1] != _fingerprint(prev):
             self._window_schedule, self._window_kind, self._window_traj = VibrationSchedule(), "", None
-        self._window_last = (cur, _fingerprint(cur))
+        step = cfg.target_frame  # pairs from this one to the next frame's: 0 after frame 0
+        nxt = cur if step else prev
+        self._window_last = (nxt, _fingerprint(nxt))
         reuse = self._window_traj
         if reuse is not None and reuse[2] > 0 and ahead:
             # The trajectory fitted a frame or two ago still covers this pair with most of its
             # look-ahead: it corrects this frame too, at a fraction of a refit.
             traj, i, left = reuse
-            self._window_traj = (traj, i + 1, left - 1)
+            self._window_traj = (traj, i + step, left - step)
             self._last = (cur, _fingerprint(cur))
             return vibration_extra(traj, i, *flows.full(), cfg.readout, tau, cfg.focal_px), "several"
         self._window_traj = None
@@ -310,7 +308,7 @@ class FlowCorrector:
         self._window_schedule.record(self._window_kind != "none")
         if self._window_kind != "several":
             return None, self._window_kind
-        self._window_traj = (traj, i + 1, REUSE_FRAMES)
+        self._window_traj = (traj, i + step, REUSE_FRAMES + 1 - step)  # frame 1 reuses frame 0's fit as its own
         self._last = (cur, _fingerprint(cur))  # the pair fit's schedule goes on from here
         return vibration_extra(traj, i, *flows.full(), cfg.readout, tau, cfg.focal_px), "several"
 

@@ -58,6 +58,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from rsfix.methods.flow.geometry import sample
 from rsfix.methods.flow.timing import displacement_to_target
 
 FREQ_RANGE = (0.3, 4.6)  # cycles per frame period scanned for the vibration
@@ -607,20 +608,18 @@ def rotation_extra(
             target = (cam.project(rotate(-r_tau.expand_as(d), d)) - pts).numpy().reshape(h, n, 2)
             # The other frame's row time depends on the row the point lands in: fixed-point
             # iteration from the measured flow (as _match).
-            dy = flow[..., 1] if full else lerp_columns(flow[..., 1], cols)
+            dy = flow[..., 1] if full else sample(np.ascontiguousarray(flow[..., 1]), _at_columns(cols, h))
             y = pts[:, 1] + torch.from_numpy(np.ascontiguousarray(dy, dtype=np.float32).reshape(-1))
             for _ in range(MATCH_ITERS):
                 xy_other = cam.project(rotate(-rotation(cam.time(y, 1 - k)), d))
                 y = xy_other[:, 1]
             model_flow = (xy_other - pts).numpy().reshape(h, n, 2).astype(np.float32)
             extra = (target - displacement_to_target(model_flow, k, gamma, tau)).astype(np.float32)
-            out.append(extra if full else lerp_columns(extra, np.arange(w_img) * (n - 1) / (w_img - 1)))
+            out.append(extra if full else sample(extra, _at_columns(np.arange(w_img) * (n - 1) / (w_img - 1), h)))
     return out
 
 
-def lerp_columns(a: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``a`` [h, w, ...] sampled at the fractional columns ``x`` [n] (0 to w - 1) by linear
-    interpolation along its rows: [h, n, ...] float32."""
-    i0 = np.clip(np.floor(x).astype(np.int64), 0, a.shape[1] - 2)
-    frac = (np.asarray(x, np.float32) - i0).astype(np.float32).reshape(1, -1, *([1] * (a.ndim - 2)))
-    return (a[:, i0] * (1 - frac) + a[:, i0 + 1] * frac).astype(np.float32)
+def _at_columns(x: np.ndarray, h: int) -> np.ndarray:
+    """[h, n, 2] float32 coordinates (x, y) of the fractional columns ``x`` [n] on every one of
+    ``h`` rows, for :func:`rsfix.methods.flow.geometry.sample` (linear along each row)."""
+    return np.stack(np.meshgrid(np.asarray(x, np.float32), np.arange(h, dtype=np.float32)), -1)
