@@ -291,3 +291,65 @@ def test_point_tracks_follow_the_flows_of_a_turning_pan() -> None:
     est = estimate_tracks(obs.tracks)
     assert est.value is not None and abs(est.value - 0.6) <= 0.05, est
     assert estimate_tracks(band_observations(turning_pan(0.6, accelerating=False)).tracks).value is None
+
+
+def _exact_bands(
+    gamma: float, freqs: tuple[float, float, float], noise: float = 0.01, pairs: int = 30, bands: int = 20
+):
+    """Band observations of a camera shaking at one sinusoid per axis (``freqs`` cycles per frame,
+    1 mrad: 0.3 px at a focal length of 320 px), read out in ``gamma`` of the frame period:
+    exact increments plus Gaussian noise of ``noise`` times the amplitude."""
+    from rsfix.methods.flow.readout import BandObservations
+
+    rng = np.random.default_rng(0)
+    y = np.tile((np.arange(bands) + 0.5) / bands, (pairs, 1))
+    k = np.arange(pairs, dtype=np.float64)[:, None]
+    phase = np.array([0.3, 1.9, 4.2])
+    f = np.asarray(freqs)
+    s = lambda t: 1e-3 * np.sin(2 * np.pi * f * t[..., None] + phase)  # noqa: E731
+    delta = s(k + 1 + gamma * y) - s(k + gamma * y)
+    delta += noise * 1e-3 * rng.standard_normal(delta.shape)
+    return BandObservations(delta, y, y.copy(), np.ones((pairs, bands)), 240, 320.0)
+
+
+def test_aliases_are_exact_only_where_the_axes_share_one_frequency() -> None:
+    """A one-frequency shake at f cycles and readout g is f + 1 cycles at g f / (f + 1): the leading
+    frequency of every axis moves by one cycle at the alias, and the shake counts as one frequency
+    (its aliases exact, the slowest taken). Different frequencies per axis are not one shake's aliases."""
+    from rsfix.methods.flow.readout import _noise_scale, leading_frequencies, one_frequency
+
+    one = _exact_bands(0.8, (1.3, 1.3, 1.3))
+    scale = _noise_scale(one)
+    whole = [slice(0, 30)]
+    lead = leading_frequencies(one, whole[0], 0.8, 1.0, scale)
+    assert np.allclose(lead[:, 0], 1.3, atol=0.021) and (lead[:, 1] > 0.9).all(), lead
+    alias = 0.8 * 1.3 / 2.3
+    assert np.allclose(leading_frequencies(one, whole[0], alias, 1.0, scale)[:, 0], 2.3, atol=0.041)
+    assert one_frequency(one, whole, 0.8, 1.0, scale)
+    several = _exact_bands(0.8, (1.3, 2.1, 0.7))
+    assert not one_frequency(several, whole, 0.8, 1.0, _noise_scale(several))
+
+
+def test_a_faint_shake_at_several_frequencies_is_read_from_its_best_fit() -> None:
+    """Vibration at a different frequency per axis, as drones shake, read out in 0.7 of the frame
+    period. Faint against the noise, the readouts it does not rule out span more than MAX_WIDTH,
+    but it rules others out firmly: its best fit is the value, approximate, with the wide interval
+    (a drone's, where "cannot tell" took the fallback before). Less faint, a second readout fits
+    it with every frequency one cycle higher, but worse: not an exact alias, so the best is the
+    value. The same shake at one frequency on every axis keeps its exact aliases: no value, and a
+    correction takes the slowest shake."""
+    from rsfix.methods.flow.readout import MAX_WIDTH, estimate_from_observations
+    from rsfix.methods.readout import correction_readout
+
+    faint = estimate_from_observations(_exact_bands(0.7, (1.4, 1.9, 2.7), noise=2.0))
+    assert faint.value is not None and abs(faint.value - 0.7) <= 0.05 and faint.approximate, faint
+    lo, hi = faint.interval
+    assert hi - lo > MAX_WIDTH and lo <= 0.7 <= hi and not faint.alternatives, faint
+
+    several = estimate_from_observations(_exact_bands(0.7, (1.4, 1.9, 2.7), noise=0.6))
+    assert len(several.alternatives) >= 2 and several.approximate, several
+    assert several.value is not None and abs(several.value - 0.7) <= 0.05, several
+
+    one = estimate_from_observations(_exact_bands(0.7, (1.9, 1.9, 1.9), noise=0.1))
+    assert one.value is None and len(one.alternatives) >= 2, one
+    assert abs(correction_readout(one, video=True)[0] - 0.7) <= 0.05, one

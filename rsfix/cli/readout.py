@@ -106,7 +106,7 @@ def _print(r: dict[str, Any]) -> None:
             f"{r['fps']:.2f} fps), fits {lo:.2f}-{hi:.2f} ({r['interval_ms'][0]:.1f}-{r['interval_ms'][1]:.1f} ms)"
         )
         if r["approximate"]:
-            line += "; approximate, read from smooth motion (a clip with shake gives a tighter value)"
+            line += "; approximate (a wider interval than a clear shake gives)"
     else:
         line = f"{r['input']}: {r['reason']}"
     typer.echo(line)
@@ -115,6 +115,8 @@ def _print(r: dict[str, Any]) -> None:
         name = f"{c['make']} {c['model']}" if c["make"] and c["model"] else "unknown camera (no make/model tags)"
         typer.echo(f"  camera: {name}, {c['width']}x{c['height']} at {float(Fraction(c['fps'])):.2f} fps")
     typer.echo(f"  from: {r['basis']} ({r['frames']} frames)")
+    if r["readout"] is not None and r["approximate"]:
+        typer.echo(f"  why: {r['reason']}")
     if r["readout"] is None:
         typer.echo(f"  what would tell: {r['what_would_tell']}")
     else:

@@ -108,18 +108,19 @@ def fallback_readout(video: bool) -> float:
 def correction_readout(est: "ReadoutEstimate", video: bool) -> tuple[float, str]:
     """The readout a correction uses for an estimate, and its source (one of :data:`SOURCES`).
 
-    The estimate's value; else, for a one-frequency shake's aliases (each explains the video
-    exactly), the largest, the slowest shake ("estimate"); else :func:`fallback_readout`
-    ("fallback"), clamped into the interval the footage still fits. Where it fits readouts up
-    to 0.65 only, the fallback would contradict the footage, and the interval's end is nearer
-    any truth inside it (the upper end was nearer than 1.0 on all three such clips of 56
-    realistic ones: truths 0.59 / 0.68 / 0.73 for upper ends 0.70 / 0.45 / 0.65, the last two
+    The estimate's value; else, for a shake's aliases, ``est.pick`` ("estimate"): the largest,
+    the slowest shake (a one-frequency shake's aliases each explain the video exactly; where the
+    axes shake at several frequencies, the largest of those that fit about as well as the best);
+    else :func:`fallback_readout` ("fallback"), clamped into the interval the footage still fits.
+    Where it fits readouts up to 0.65 only, the fallback would contradict the footage, and the
+    interval's end is nearer any truth inside it (the upper end was nearer than 1.0 on all three
+    such clips of 56 realistic ones: truths 0.59 / 0.68 / 0.73 for upper ends 0.70 / 0.45 / 0.65, the last two
     where tremor misled the shake fit; docs/flow-method.md). ``video``: more than two frames.
     """
     if est.value is not None:
         return float(est.value), "estimate"
     if est.alternatives:
-        return float(max(est.alternatives)), "estimate"
+        return float(est.pick if est.pick is not None else max(est.alternatives)), "estimate"
     lo, hi = est.interval
     return float(np.clip(fallback_readout(video), lo, hi)), "fallback"
 
@@ -182,7 +183,7 @@ def resolve_readout(
     if est.value is None and est.alternatives:
         notes.append(
             f"readout: {est.reason}; from {basis}; correcting with {value:.2f} ({value * period_ms:.1f} ms), "
-            "the slowest shake that explains it; set --readout R or NNms if you know it"
+            "the slowest shake of those that fit best; set --readout R or NNms if you know it"
         )
         return Resolution(value, source, est.interval, camera, tuple(notes))
     if est.value is None:
@@ -200,10 +201,11 @@ def resolve_readout(
             "(set --readout R or NNms, or measure it once with rsfix readout --save)"
         )
         return Resolution(value, source, est.interval, camera, tuple(notes))
-    about = "about " if est.approximate else ""
-    notes.append(
-        f"readout estimated from {basis}: {about}{est.value:.2f} of the frame period ({est.value * period_ms:.1f} ms), "
-        f"fits from {est.interval[0]:.2f} to {est.interval[1]:.2f}"
-        + ("; approximate, read from smooth motion" if est.approximate else "")
-    )
+    if est.approximate:  # its reason says what it rests on (smooth motion, or which shake fit)
+        notes.append(f"readout estimated from {basis} ({est.value * period_ms:.1f} ms): {est.reason}")
+    else:
+        notes.append(
+            f"readout estimated from {basis}: {est.value:.2f} of the frame period ({est.value * period_ms:.1f} ms), "
+            f"fits from {est.interval[0]:.2f} to {est.interval[1]:.2f}"
+        )
     return Resolution(float(est.value), "estimate", est.interval, camera, tuple(notes))

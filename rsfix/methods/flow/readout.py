@@ -57,9 +57,15 @@ Algorithm (``estimate_readout``, ``estimate_from_observations``)
 4. A candidate is *excluded* when its cost exceeds the best one's significantly: paired
    t-test over blocks of ``BLOCK`` consecutive pairs, t > ``T_CRIT``. The runs of candidates
    that are not excluded and hold a local minimum are the answers: one narrow run is the
-   value and its interval; several runs are a one-frequency shake's aliases (value None,
-   ``alternatives`` lists them, the interval spans them); one run wider than ``MAX_WIDTH``
-   means "cannot tell" (value None, with a one-line reason).
+   value and its interval; one run wider than ``MAX_WIDTH`` means "cannot tell" (value None,
+   with a one-line reason) unless the profile rules some readout out by ``STRONG_T``: then a
+   strong shake's best fit is the value, approximate, with the wide run as its interval
+   (multi-frequency vibration of a few tenths of a work pixel, e.g. a drone's). Several runs
+   are aliases (``alternatives`` lists them, the interval spans them). They are exact only
+   where the axes that shake share one frequency (:func:`one_frequency`): value None, and a
+   correction takes the largest (``pick``). Where the axes shake at different frequencies the
+   aliases are not exact: one that fits better than all others by ``ALIAS_T`` is the value
+   (approximate), else the correction takes the largest of the near-ties.
 
 5. When the shake fit cannot tell (no shake, an interval wider than ``SHAKE_SETTLES``, or
    aliases), smooth motion gets its turn: :mod:`rsfix.methods.flow.smooth_readout` fits a
@@ -132,6 +138,17 @@ MIN_PAIRS = 6
 ALIAS_AGREES = 0.1  # an alias this close to the smooth-motion value is the one it picks
 SHAKE_SETTLES = 0.3  # a shake fit this sure (interval width) is not second-guessed by the smooth-motion fit
 SHAKE_PX = 0.1  # detrended frame-to-frame motion (work pixels, RMS) below which the motion counts as smooth
+# A profile that excludes some readout this strongly (t against the best) holds a shake whose best fit stands
+# out even where the run of readouts not excluded is wider than MAX_WIDTH: multi-frequency vibration of a few
+# tenths of a work pixel (drones: the best fit within 0.055 on all 10 such clips looked at, docs/flow-method.md).
+STRONG_T = 6.0
+# Aliases are exact only for one frequency shared by the axes that shake (those whose leading sinusoid takes
+# at least SHAKE_SHARE of their residual energy, frequencies within SAME_FREQ). Where the axes shake at several
+# frequencies, an alias that fits better than every other by at least ALIAS_T is the value; of near-ties, the
+# correction takes the slowest shake, as for one frequency (docs/flow-method.md, "Faint shakes and aliases").
+ALIAS_T = 1.5
+SHAKE_SHARE = 0.2
+SAME_FREQ = 0.05  # cycles per frame period
 
 
 @dataclass(frozen=True)
@@ -144,12 +161,17 @@ class ReadoutEstimate:
         interval: (lo, hi), the readouts that fit about as well as ``value`` (the run of
             candidates the paired test does not exclude around it); (0, 1) when nothing is known.
         reason: one human-readable line (why None, or what the value rests on).
-        alternatives: other readouts that fit as well but need a higher shake frequency
-            (aliases of a single-frequency shake); the value prefers the largest.
+        alternatives: the readouts a shake fits with different frequencies (its aliases; exact
+            for one frequency shared by the axes that shake), where there are several.
         n_pairs: frame pairs used.
         profile: [G, 2] float64 (candidate gamma, t statistic against the best) for diagnostics.
         approximate: the value comes from smooth motion (:mod:`rsfix.methods.flow.smooth_readout`
-            or :mod:`rsfix.methods.flow.track_readout`), with a wider interval than a shake gives.
+            or :mod:`rsfix.methods.flow.track_readout`), or from a shake whose best fit stands out of
+            a wide run of readouts (``STRONG_T``) or of its aliases (``ALIAS_T``); its interval is
+            wider than a clear shake gives.
+        pick: where ``value`` is None and there are ``alternatives``, the one a correction uses:
+            the largest (the slowest shake); where the axes shake at several frequencies, the
+            largest of those that fit within ``ALIAS_T`` of the best.
     """
 
     value: float | None
@@ -159,6 +181,7 @@ class ReadoutEstimate:
     n_pairs: int = 0
     profile: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
     approximate: bool = False
+    pick: float | None = None
 
 
 @dataclass
@@ -446,6 +469,39 @@ def _fit_axis(d: np.ndarray, w: np.ndarray, base: np.ndarray, cand: np.ndarray, 
     return res
 
 
+def leading_frequencies(obs: BandObservations, sl: slice, gamma: float, step: float, scale: np.ndarray) -> np.ndarray:
+    """[3, 2]: per axis, the frequency (cycles per frame period) of the one sinusoid that takes most
+    of the window ``sl``'s increments beside the cubic at readout ``gamma``, and the share of that
+    residual energy it takes (the first greedy step of :func:`_fit_axis`; ``scale`` [3] noise units)."""
+    win = _window(obs, sl)
+    base, sines = _design(win, gamma, step)
+    freqs = FREQS[2 * np.abs(np.sin(np.pi * FREQS * step)) >= MIN_GAIN]
+    w = win.weight.reshape(-1)
+    sw = np.sqrt(w)
+    cand, cand_gram = weighted_candidates(sines, sw)
+    q = orth(base * sw[:, None])
+    out = np.zeros((3, 2))
+    for c in range(3):
+        y = win.delta.reshape(-1, 3)[:, c] / scale[c] * sw
+        r = y - q @ (q.T @ y)
+        gains = frequency_gains(y, q, cand, cand_gram)
+        j = int(np.argmax(gains))
+        out[c] = freqs[j], gains[j] / max(float(r @ r), 1e-12)
+    return out
+
+
+def one_frequency(obs: BandObservations, parts: list[slice], gamma: float, step: float, scale: np.ndarray) -> bool:
+    """Whether the axes that shake (leading share >= SHAKE_SHARE) share one leading frequency
+    (within SAME_FREQ) in every window of ``parts`` at readout ``gamma``: a shake whose aliases
+    are exact (module docstring)."""
+    for sl in parts:
+        lead = leading_frequencies(obs, sl, gamma, step, scale)
+        f = lead[lead[:, 1] >= SHAKE_SHARE, 0]
+        if len(f) and f.max() - f.min() > SAME_FREQ:
+            return False
+    return True
+
+
 def weighted_candidates(sines: np.ndarray, sw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The candidate columns of :func:`_fit_axis`: complex increment columns ``sines`` [F, M]
     times the square-root weights ``sw`` [M] as [M, 2F] (cosine, sine of each frequency,
@@ -603,7 +659,7 @@ def estimate_from_observations(obs: BandObservations, frame_step: int = 1) -> Re
     est = _from_shake(obs, frame_step)
     if est is None:  # no window shakes: smooth motion is all there is
         return _from_smooth_motion(obs, frame_step, obs.delta.shape[0])[0]
-    if est.value is not None or est.n_pairs == 0:
+    if est.n_pairs == 0 or (est.value is not None and not est.alternatives):
         return est
     if not est.alternatives and est.interval[1] - est.interval[0] <= SHAKE_SETTLES:
         # The shake nearly tells (strong vibration, which the smooth model does not describe).
@@ -693,14 +749,36 @@ def _from_shake(obs: BandObservations, frame_step: int) -> ReadoutEstimate | Non
     lo, hi = fitting[0][0], fitting[-1][1]
     interval = (float(grid[lo]), float(grid[hi]))
     if len(fitting) > 1:
-        values = [float(grid[min(range(a, b + 1), key=lambda i: total[i])]) for a, b in fitting]
-        reason = (
-            "cannot tell which of these readouts it is: "
-            + ", ".join(f"{v:.2f}" for v in values)
-            + " (a one-frequency shake looks the same at each; a pan that starts or stops would tell)"
-        )
-        return ReadoutEstimate(None, interval, reason, tuple(values), used, profile)
+        minima = [min(range(a, b + 1), key=lambda i: total[i]) for a, b in fitting]
+        values = [float(grid[i]) for i in minima]
+        listed = ", ".join(f"{v:.2f}" for v in values)
+        # Exact aliases of one frequency fit equally well: the slowest shake is taken (the bundled
+        # sample). Where the axes shake at several frequencies the aliases are not exact, and one
+        # that fits clearly better than the rest is the readout.
+        near = [v for v, i in zip(values, minima) if t[i] < ALIAS_T]
+        exact = one_frequency(obs, parts, float(grid[best]), step, scale)
+        if exact:
+            near = [max(values)]
+        elif len(near) == 1:
+            reason = (
+                f"readout about {near[0]:.2f}, approximate: of the readouts a shake fits ({listed}), "
+                f"it fits clearly best (fits from {interval[0]:.2f} to {interval[1]:.2f})"
+            )
+            return ReadoutEstimate(near[0], interval, reason, tuple(values), used, profile, approximate=True)
+        why = "a one-frequency shake looks the same at each" if exact else "the shake fits each about as well"
+        reason = f"cannot tell which of these readouts it is: {listed} ({why}; a pan that starts or stops would tell)"
+        return ReadoutEstimate(None, interval, reason, tuple(values), used, profile, pick=max(near))
     if interval[1] - interval[0] > MAX_WIDTH:
+        if t.max() >= STRONG_T and not one_frequency(obs, parts, float(grid[best]), step, scale):
+            # A strong shake that rules some readouts out firmly: its best fit is the value, with
+            # the wide run as its interval (vibration at a few tenths of a pixel, e.g. a drone's).
+            # Not for one frequency: the run may hold its exact aliases, which fit equally well.
+            value = float(grid[best])
+            reason = (
+                f"readout about {value:.2f}, approximate: the shake fits it best "
+                f"(fits from {interval[0]:.2f} to {interval[1]:.2f})"
+            )
+            return ReadoutEstimate(value, interval, reason, (), used, profile, approximate=True)
         reason = (
             f"cannot tell: readouts from {interval[0]:.2f} to {interval[1]:.2f} explain the motion equally well "
             "(steady motion: a pan that starts, stops or turns, or some shake, would tell)"
