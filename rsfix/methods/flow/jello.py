@@ -64,6 +64,7 @@ from rsfix.methods.flow.readout import (
     FREQ_STEP,
     FREQS,
     MIN_BAND_WEIGHT,
+    SAME_FREQ,
     band_rotations,
     frequency_gains,
     orth,
@@ -90,7 +91,6 @@ EXTRA_COLUMNS = 16  # columns of that grid evaluated, interpolated between (vibr
 TABLE_SIZE = 2048  # samples of the trajectory over a pair (~170 per cycle at 4 cycles per frame)
 TABLE_MARGIN = 0.5  # frame periods tabulated beyond the pair's rows, for matches that leave them
 FAST_FREQ = 1.0  # video takes a window's vibration only with a component at least this fast (cycles per frame period)
-SAME_FREQ = 0.05  # frequencies closer than this count as one shake (the greedy step can split one in two)
 
 
 @dataclass

@@ -148,7 +148,7 @@ STRONG_T = 6.0
 # correction takes the slowest shake, as for one frequency (docs/flow-method.md, "Faint shakes and aliases").
 ALIAS_T = 1.5
 SHAKE_SHARE = 0.2
-SAME_FREQ = 0.05  # cycles per frame period
+SAME_FREQ = 0.05  # cycles per frame period (also jello's: the greedy step can split one frequency in two)
 
 
 @dataclass(frozen=True)
