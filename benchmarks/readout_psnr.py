@@ -12,6 +12,8 @@ recoverable-pixel mask), through the streaming pipeline. Columns:
 
 - ``as is``: the RS frame itself;
 - ``default``: ``rsfix correct`` as a user runs it (``--method auto``, readout auto);
+- ``default told``: the same told the true readout (the issue's "auto within 0.5 dB of the same
+  method told the truth", for the method users get);
 - ``flow 1.0``: ``--method flow --readout 1.0`` (what "cannot tell" fell back to before session 15);
 - ``flow auto``: ``--method flow`` with the estimate;
 - ``flow told``: ``--method flow`` told the true readout.
@@ -48,7 +50,7 @@ from rsfix.methods.readout import correction_readout  # noqa: E402
 from rsfix.methods.registry import build_corrector  # noqa: E402
 from rsfix.pipeline.stream import correct_frames  # noqa: E402
 
-COLUMNS = ("as is", "default", "flow 1.0", "flow auto", "flow told")
+COLUMNS = ("as is", "default", "default told", "flow 1.0", "flow auto", "flow told")
 
 
 def corrected(frames: list[np.ndarray], method: str, readout: float) -> list[np.ndarray]:
@@ -97,6 +99,7 @@ def main() -> None:
             "used": used,
             "as is": mean_psnr(frames, truth, masks),
             "default": mean_psnr(corrected(frames, "auto", used), truth, masks),
+            "default told": mean_psnr(corrected(frames, "auto", gamma), truth, masks),
             "flow 1.0": mean_psnr(corrected(frames, "flow", 1.0), truth, masks),
             "flow auto": mean_psnr(corrected(frames, "flow", used), truth, masks),
             "flow told": mean_psnr(corrected(frames, "flow", gamma), truth, masks),
@@ -108,8 +111,8 @@ def main() -> None:
             + "  ".join(f"{c} {row[c]:.2f}" for c in COLUMNS),
             flush=True,
         )
-    print("\n| kind | clips | within 0.05 | " + " | ".join(COLUMNS) + " | flow auto - told |")
-    print("|---|---|---|" + "---|" * (len(COLUMNS) + 1))
+    print("\n| kind | clips | within 0.05 | " + " | ".join(COLUMNS) + " | default auto - told | flow auto - told |")
+    print("|---|---|---|" + "---|" * (len(COLUMNS) + 2))
     everything = [r for v in rows.values() for r in v]
     for kind, v in [*rows.items(), ("all", everything)]:
         ok = sum(abs(r["used"] - r["truth"]) <= 0.05 for r in v)
@@ -119,6 +122,7 @@ def main() -> None:
             len(v),
             ok,
             *(f"{mean[c]:.2f}" for c in COLUMNS),
+            f"{mean['default'] - mean['default told']:+.2f}",
             f"{mean['flow auto'] - mean['flow told']:+.2f}",
         ]
         print("| " + " | ".join(str(c) for c in cells) + " |")
