@@ -112,6 +112,9 @@ def test_smooth_motion_after_a_steady_opening_is_read_from_a_file_not_from_a_pip
     (out,) = json.loads(r.stdout)
     assert out["readout"] is not None and abs(out["readout"] - 0.6) <= 0.05, out
     assert out["interval"][0] <= 0.6 <= out["interval"][1] and out["approximate"] is True
+    # The text says it is approximate and why (what the value rests on).
+    text = CliRunner().invoke(app, ["readout", str(clip)]).stdout
+    assert "readout about" in text and "approximate" in text and "  why: " + out["reason"] in text, text
     p = subprocess.run(
         [sys.executable, "-m", "rsfix", "readout", "-", "--json"], input=clip.read_bytes(), capture_output=True
     )

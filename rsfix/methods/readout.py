@@ -202,7 +202,7 @@ def resolve_readout(
         )
         return Resolution(value, source, est.interval, camera, tuple(notes))
     if est.approximate:  # its reason says what it rests on (smooth motion, or which shake fit)
-        notes.append(f"readout estimated from {basis} ({est.value * period_ms:.1f} ms): {est.reason}")
+        notes.append(f"readout estimated from {basis}, {est.value * period_ms:.1f} ms: {est.reason}")
     else:
         notes.append(
             f"readout estimated from {basis}: {est.value:.2f} of the frame period ({est.value * period_ms:.1f} ms), "
