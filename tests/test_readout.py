@@ -353,3 +353,16 @@ def test_a_faint_shake_at_several_frequencies_is_read_from_its_best_fit() -> Non
     one = estimate_from_observations(_exact_bands(0.7, (1.9, 1.9, 1.9), noise=0.1))
     assert one.value is None and len(one.alternatives) >= 2, one
     assert abs(correction_readout(one, video=True)[0] - 0.7) <= 0.05, one
+
+
+def test_a_walk_whose_yaw_the_shake_model_misfits_is_not_read_as_global_shutter() -> None:
+    """At readout exactly 0 all rows of a frame share one time and the shake model makes no row
+    pattern: on this realistic walk (truth 0.705) its robust cost there was far below every other
+    readout's, and the estimate was a confident 0.00 (no correction at all). The grid starts at
+    0.01: whatever is answered keeps the truth in its interval."""
+    from rsfix.data.trajectories import render_clip
+
+    frames = list(render_clip(9410, "walk", 32, width=640, height=480, gamma=0.705, textures="val", truth=False)["rs"])
+    est = estimate_readout(frames)
+    assert est.value is None or est.value >= 0.3, est
+    assert est.interval[0] <= 0.705 <= est.interval[1], est

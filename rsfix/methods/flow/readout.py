@@ -129,8 +129,12 @@ MIN_PAIR_SHARE = 0.3  # a pair with fewer usable bands (a cut, a flow failure) s
 IRLS_ITERS = 2
 CAUCHY_NOISE = 2.0  # Cauchy scale of the trajectory residuals, in noise standard deviations
 
-GAMMAS = np.round(np.arange(0.0, 1.0 + 1e-9, 0.05), 4)  # coarse grid; minima are refined to REFINE_STEP
 REFINE_STEP = 0.01
+# Coarse grid of candidate readouts; minima are refined to REFINE_STEP. It starts at REFINE_STEP, not 0: at
+# exactly 0 every row of a frame shares one time, the model makes no row pattern at all, and its robust cost
+# is not comparable with the rest (measured: a realistic walk at 0.705 whose yaw the model misfits costs 332
+# at 0 against 456-464 at every readout from 0.001 to 1, a confident "0.00"). A global-shutter camera reads 0.01.
+GAMMAS = np.round(np.concatenate([[REFINE_STEP], np.arange(0.05, 1.0 + 1e-9, 0.05)]), 4)
 BLOCK = 3  # consecutive pairs per block of the paired test
 T_CRIT = 3.0
 MAX_WIDTH = 0.12  # widest interval still reported as a value
@@ -728,7 +732,7 @@ def _from_shake(obs: BandObservations, frame_step: int) -> ReadoutEstimate | Non
     extra = set()
     for i in _local_minima(total):
         for g in np.arange(gammas[i] - 0.04, gammas[i] + 0.04 + 1e-9, REFINE_STEP):
-            if 0.0 <= g <= 1.0 and not np.any(np.isclose(g, gammas)):
+            if gammas[0] - 1e-9 <= g <= 1.0 and not np.any(np.isclose(g, gammas)):
                 extra.add(round(float(g), 4))
     grid = gammas
     if extra:
