@@ -366,3 +366,18 @@ def test_a_walk_whose_yaw_the_shake_model_misfits_is_not_read_as_global_shutter(
     est = estimate_readout(frames)
     assert est.value is None or est.value >= 0.3, est
     assert est.interval[0] <= 0.705 <= est.interval[1], est
+
+
+def test_an_interval_holds_every_readout_the_test_does_not_exclude() -> None:
+    """A profile with two basins (the best at 0.9, another at 0.0 that fits about as well, a
+    ridge between that is excluded): the interval spans both, so it cannot claim 0.75-1.00 when
+    0.0 fits as well (a pan at 0.625 read "0.95 (0.75-1.00)" that way, from a file)."""
+    from rsfix.methods.flow.smooth_readout import profile_interval
+
+    rng = np.random.default_rng(0)
+    grid = np.round(np.arange(0.0, 1.0001, 0.1), 2)
+    level = np.array([0.02, 0.2, 0.5, 1.0, 1.5, 1.5, 1.5, 1.0, 0.3, 0.0, 0.1])  # mean cost per frame
+    costs = level[:, None] + 0.5 * rng.standard_normal((len(grid), 30))
+    best, lo, hi, t = profile_interval(costs)
+    assert grid[best] == 0.9 and t[5] > 3.0, t
+    assert (grid[lo], grid[hi]) == (0.0, 1.0), (lo, hi, t)

@@ -65,7 +65,10 @@ Algorithm (``estimate_readout``, ``estimate_from_observations``)
    where the axes that shake share one frequency (:func:`one_frequency`): value None, and a
    correction takes the largest (``pick``). Where the axes shake at different frequencies the
    aliases are not exact: one that fits better than all others by ``ALIAS_T`` is the value
-   (approximate), else the correction takes the largest of the near-ties.
+   (approximate), else the correction takes the largest of the near-ties. Runs that all lie
+   below ``LOW_ALIASES`` are no answer ("cannot tell"): near 0 a frequency and the next whole
+   cycle give nearly the same columns. The grid starts at 0.01: at exactly 0 the model makes no
+   row pattern at all.
 
 5. When the shake fit cannot tell (no shake, an interval wider than ``SHAKE_SETTLES``, or
    aliases), smooth motion gets its turn: :mod:`rsfix.methods.flow.smooth_readout` fits a
@@ -152,6 +155,7 @@ STRONG_T = 6.0
 # correction takes the slowest shake, as for one frequency (docs/flow-method.md, "Faint shakes and aliases").
 ALIAS_T = 1.5
 SHAKE_SHARE = 0.2
+LOW_ALIASES = 0.15  # aliases all below this readout are not an answer (see _from_shake)
 SAME_FREQ = 0.05  # cycles per frame period (also jello's: the greedy step can split one frequency in two)
 
 
@@ -756,6 +760,15 @@ def _from_shake(obs: BandObservations, frame_step: int) -> ReadoutEstimate | Non
         minima = [min(range(a, b + 1), key=lambda i: total[i]) for a, b in fitting]
         values = [float(grid[i]) for i in minima]
         listed = ", ".join(f"{v:.2f}" for v in values)
+        if max(values) < LOW_ALIASES:
+            # Runs bunched near 0, where a frequency f and f + 1 give nearly the same increment
+            # columns and the fit is not to be trusted (measured: walks and a car at 0.56-0.71
+            # with "aliases" 0.04 / 0.08 / 0.10 and 0.09 / 0.12; docs/flow-method.md).
+            reason = (
+                f"cannot tell: only readouts below {LOW_ALIASES:.2f} fit the shake ({listed}), where it "
+                "cannot be told from a faster shake (a pan that starts or stops would tell)"
+            )
+            return ReadoutEstimate(None, (float(grid[0]), 1.0), reason, (), used, profile)
         # Exact aliases of one frequency fit equally well: the slowest shake is taken (the bundled
         # sample). Where the axes shake at several frequencies the aliases are not exact, and one
         # that fits clearly better than the rest is the readout.

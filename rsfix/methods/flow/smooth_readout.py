@@ -369,19 +369,16 @@ def estimate_smooth(sd: SecondDifferences, frame_step: int = 1) -> SmoothEstimat
 
 def profile_interval(costs: np.ndarray) -> tuple[int, int, int, np.ndarray]:
     """(best, lo, hi, t) of candidate costs [G, F] (one row per readout, ascending): the best
-    candidate, the run of candidates around it that the paired test does not exclude, and the t
-    statistics [G]. best is -1 when there are too few frames for the test."""
+    candidate, the first and last candidates that the paired test does not exclude (all of them,
+    not only the run around the best: a second basin that fits as well widens the interval;
+    measured: a pan at 0.625 read "0.95 (0.75-1.00)" with t 1.7 at 0, beyond a ridge of t 3-3.4),
+    and the t statistics [G]. best is -1 when there are too few frames for the test."""
     if costs.shape[1] < 2 * BLOCK:
         return -1, 0, len(costs) - 1, np.zeros(len(costs))
     best = int(np.argmin(costs.sum(1)))
     t = t_stats(costs, best)
-    ok = t < T_CRIT
-    lo = hi = best
-    while lo > 0 and ok[lo - 1]:
-        lo -= 1
-    while hi < len(ok) - 1 and ok[hi + 1]:
-        hi += 1
-    return best, lo, hi, t
+    ok = np.flatnonzero(t < T_CRIT)
+    return best, int(ok[0]), int(ok[-1]), t
 
 
 def decide(grid: np.ndarray, best: int, lo: int, hi: int, t: np.ndarray, frames: int) -> SmoothEstimate:
