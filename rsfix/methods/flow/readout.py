@@ -772,11 +772,10 @@ def _from_shake(obs: BandObservations, frame_step: int) -> ReadoutEstimate | Non
         # Exact aliases of one frequency fit equally well: the slowest shake is taken (the bundled
         # sample). Where the axes shake at several frequencies the aliases are not exact, and one
         # that fits clearly better than the rest is the readout.
-        near = [v for v, i in zip(values, minima) if t[i] < ALIAS_T]
         exact = one_frequency(obs, parts, float(grid[best]), step, scale)
-        if exact:
-            near = [max(values)]
-        elif len(near) == 1:
+        # The candidates a correction chooses from: every alias of one frequency, else the near-ties.
+        near = values if exact else [v for v, i in zip(values, minima) if t[i] < ALIAS_T]
+        if not exact and len(near) == 1:
             reason = (
                 f"readout about {near[0]:.2f}, approximate: of the readouts a shake fits ({listed}), "
                 f"it fits clearly best (fits from {interval[0]:.2f} to {interval[1]:.2f})"
