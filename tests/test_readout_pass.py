@@ -219,3 +219,19 @@ def test_python_api_resolves_the_readout_as_the_cli_does(steady_then_shaky: Path
     with pytest.raises(ValueError, match="is the input"):
         rsfix.correct_video(steady_then_shaky, steady_then_shaky, method="flow", overwrite=True)
     assert "correct_video" in dir(rsfix)
+
+
+def test_a_walks_tremor_is_not_read_as_a_readout_near_zero_from_a_file(tmp_path) -> None:
+    """A realistic walk at 0.69 (sway, tremor at several frequencies, bob; parallax), read from a
+    file: the shake fit's best readout in a wide run was 0.07, and its profile excluded other
+    readouts strongly enough (STRONG_T) that 0.07 was reported and the video corrected with it.
+    Near 0 a shake cannot be told from a faster one (LOW_ALIASES), so that is no answer: smooth
+    motion then reads 0.68-0.70."""
+    from rsfix.methods.readout import correction_readout
+    from rsfix.pipeline.readout_pass import estimate_file_readout
+
+    frames = list(render_clip(9520, "walk", 32, width=640, height=480, gamma=0.69, textures="val", truth=False)["rs"])
+    frames = [np.clip(np.rint(f * 255), 0, 255).astype(np.uint8) if f.dtype != np.uint8 else f for f in frames]
+    est = estimate_file_readout(_write(tmp_path / "walk.mkv", frames)).estimate
+    used, _ = correction_readout(est, video=True)
+    assert used >= 0.3 and est.interval[0] <= 0.69 <= est.interval[1], est

@@ -60,15 +60,17 @@ Algorithm (``estimate_readout``, ``estimate_from_observations``)
    value and its interval; one run wider than ``MAX_WIDTH`` means "cannot tell" (value None,
    with a one-line reason) unless the profile rules some readout out by ``STRONG_T``: then a
    strong shake's best fit is the value, approximate, with the wide run as its interval
-   (multi-frequency vibration of a few tenths of a work pixel, e.g. a drone's). Several runs
-   are aliases (``alternatives`` lists them, the interval spans them). They are exact only
+   (multi-frequency vibration of a few tenths of a work pixel, e.g. a drone's), unless that
+   best fit lies below ``LOW_ALIASES`` (below). Several runs are aliases (``alternatives``
+   lists them, the interval spans them). They are exact only
    where the axes that shake share one frequency (:func:`one_frequency`): value None, and a
    correction takes the largest (``pick``). Where the axes shake at different frequencies the
    aliases are not exact: one that fits better than all others by ``ALIAS_T`` is the value
    (approximate), else the correction takes the largest of the near-ties. Runs that all lie
    below ``LOW_ALIASES`` are no answer ("cannot tell"): near 0 a frequency and the next whole
-   cycle give nearly the same columns. The grid starts at 0.01: at exactly 0 the model makes no
-   row pattern at all.
+   cycle give nearly the same columns. Nor is a single clearly best alias, or a strong shake's
+   best fit, below it. The grid starts at 0.01: at exactly 0 the model makes no row pattern
+   at all.
 
 5. When the shake fit cannot tell (no shake, an interval wider than ``SHAKE_SETTLES``, or
    aliases), smooth motion gets its turn: :mod:`rsfix.methods.flow.smooth_readout` fits a
@@ -775,7 +777,7 @@ def _from_shake(obs: BandObservations, frame_step: int) -> ReadoutEstimate | Non
         exact = one_frequency(obs, parts, float(grid[best]), step, scale)
         # The candidates a correction chooses from: every alias of one frequency, else the near-ties.
         near = values if exact else [v for v, i in zip(values, minima) if t[i] < ALIAS_T]
-        if not exact and len(near) == 1:
+        if not exact and len(near) == 1 and near[0] >= LOW_ALIASES:
             reason = (
                 f"readout about {near[0]:.2f}, approximate: of the readouts a shake fits ({listed}), "
                 f"it fits clearly best (fits from {interval[0]:.2f} to {interval[1]:.2f})"
@@ -785,10 +787,13 @@ def _from_shake(obs: BandObservations, frame_step: int) -> ReadoutEstimate | Non
         reason = f"cannot tell which of these readouts it is: {listed} ({why}; a pan that starts or stops would tell)"
         return ReadoutEstimate(None, interval, reason, tuple(values), used, profile, pick=max(near))
     if interval[1] - interval[0] > MAX_WIDTH:
-        if t.max() >= STRONG_T and not one_frequency(obs, parts, float(grid[best]), step, scale):
+        strong = t.max() >= STRONG_T and float(grid[best]) >= LOW_ALIASES
+        if strong and not one_frequency(obs, parts, float(grid[best]), step, scale):
             # A strong shake that rules some readouts out firmly: its best fit is the value, with
             # the wide run as its interval (vibration at a few tenths of a pixel, e.g. a drone's).
             # Not for one frequency: the run may hold its exact aliases, which fit equally well.
+            # Not below LOW_ALIASES either, for the reason aliases there are none: a fresh walk at
+            # 0.69 (tremor at several frequencies, t up to 6) was read "about 0.07" and corrected so.
             value = float(grid[best])
             reason = (
                 f"readout about {value:.2f}, approximate: the shake fits it best "
