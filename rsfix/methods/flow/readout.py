@@ -785,15 +785,17 @@ def _from_shake(obs: BandObservations, frame_step: int) -> ReadoutEstimate | Non
             return ReadoutEstimate(near[0], interval, reason, tuple(values), used, profile, approximate=True)
         why = "a one-frequency shake looks the same at each" if exact else "the shake fits each about as well"
         reason = f"cannot tell which of these readouts it is: {listed} ({why}; a pan that starts or stops would tell)"
-        return ReadoutEstimate(None, interval, reason, tuple(values), used, profile, pick=max(near))
+        # Near-ties only below LOW_ALIASES are no answer either: the correction takes the slowest shake.
+        pick = max(near) if max(near) >= LOW_ALIASES else max(values)
+        return ReadoutEstimate(None, interval, reason, tuple(values), used, profile, pick=pick)
     if interval[1] - interval[0] > MAX_WIDTH:
         strong = t.max() >= STRONG_T and float(grid[best]) >= LOW_ALIASES
         if strong and not one_frequency(obs, parts, float(grid[best]), step, scale):
             # A strong shake that rules some readouts out firmly: its best fit is the value, with
             # the wide run as its interval (vibration at a few tenths of a pixel, e.g. a drone's).
             # Not for one frequency: the run may hold its exact aliases, which fit equally well.
-            # Not below LOW_ALIASES either, for the reason aliases there are none: a fresh walk at
-            # 0.69 (tremor at several frequencies, t up to 6) was read "about 0.07" and corrected so.
+            # Nor below LOW_ALIASES, where aliases are no answer either: a fresh walk at 0.69
+            # (tremor at several frequencies) was read "about 0.07" from a file and corrected so.
             value = float(grid[best])
             reason = (
                 f"readout about {value:.2f}, approximate: the shake fits it best "
