@@ -58,8 +58,9 @@ def clip_scores(clip: dict, gamma: float) -> dict[str, float]:
         scores.setdefault(name, []).append(masked_psnr(image, gs[k], clip["mask"][k]))
 
     for k in range(1, len(rs) - 1):
-        base = run_flow_method(rs[k - 1], rs[k], cfg, dis, keep_parts=True).parts
-        add("flow", to_u8(base.image) if base.image.dtype != np.uint8 else base.image, k)
+        result = run_flow_method(rs[k - 1], rs[k], cfg, dis, keep_parts=True)
+        base = result.parts
+        add("flow", result.image, k)
         add("video", video[k].image, k)
         models = {"flow": (base.flow_prev, base.flow_cur), "video": (video[k].flow_prev, video[k].flow_cur)}
         for name, flows in models.items():

@@ -62,9 +62,9 @@ Algorithm (``estimate_readout``, ``estimate_from_observations``)
    strong shake's best fit is the value, approximate, with the wide run as its interval
    (multi-frequency vibration of a few tenths of a work pixel, e.g. a drone's), unless that
    best fit lies below ``LOW_ALIASES`` (below). Several runs are aliases (``alternatives``
-   lists them, the interval spans them). They are exact only
-   where the axes that shake share one frequency (:func:`one_frequency`): value None, and a
-   correction takes the largest (``pick``). Where the axes shake at different frequencies the
+   lists them, the interval spans them). They are exact only where the axes that shake share
+   one frequency (:func:`one_frequency`): value None, and a correction takes the largest
+   (``pick``). Where the axes shake at different frequencies the
    aliases are not exact: one that fits better than all others by ``ALIAS_T`` is the value
    (approximate), else the correction takes the largest of the near-ties. Runs that all lie
    below ``LOW_ALIASES`` are no answer ("cannot tell"): near 0 a frequency and the next whole
