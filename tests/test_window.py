@@ -424,6 +424,30 @@ def test_jello_fit_finds_the_frequencies_of_a_known_trajectory() -> None:
     assert np.sqrt(np.mean(err**2)) < 0.1 * amp
 
 
+def test_a_window_that_vibrates_at_several_frequencies_keeps_those_near_whole_cycles() -> None:
+    from rsfix.methods.flow.jello import fit_trajectory, fit_window
+
+    # A drone's motors: pitch and roll each have a component 0.1 cycles from a whole one (frame-
+    # to-frame gain 0.62), which the first fit leaves out and the refit of a vibrating window takes.
+    freqs, amp = np.array([[1.66, 2.1], [2.28, 1.5], [1.3, 2.9]]), 2e-3
+
+    def shake(t: np.ndarray) -> np.ndarray:
+        return amp * np.sin(2 * np.pi * freqs[None, :, :] * t[:, None, None]).sum(-1)
+
+    bands = _bands(shake, 30, 0.7, 2e-5)
+    traj, kind = fit_window(bands, 0.7)
+    assert kind == "several"
+    for a in (0, 2):
+        strong = traj.freqs[a][np.hypot(*traj.sines[a].T) > amp / 2]
+        assert np.allclose(sorted(strong), sorted(freqs[a]), atol=0.01), (a, traj.freqs[a])
+    # The shake is followed to a tenth of its amplitude; the first fit alone cannot take 2.1 or 2.9.
+    t = np.linspace(5, 25, 400)
+    err = traj.rotation(t) - traj.rotation(t, vibration=False) - shake(t)
+    assert np.sqrt(np.mean(err**2)) < 0.1 * amp
+    strict = fit_trajectory(bands, 0.7)
+    assert not any(np.isclose(strict.freqs[a], freqs[a][1], atol=0.01).any() for a in (0, 2)), strict.freqs
+
+
 def test_jello_correction_from_a_few_columns_is_the_correction_of_every_column(monkeypatch: pytest.MonkeyPatch) -> None:
     import rsfix.methods.flow.jello as jello
 
@@ -445,13 +469,15 @@ def test_jello_correction_from_a_few_columns_is_the_correction_of_every_column(m
 
 
 def test_jello_fit_takes_no_sinusoid_from_smooth_motion_and_noise() -> None:
-    from rsfix.methods.flow.jello import fit_trajectory
+    from rsfix.methods.flow.jello import fit_trajectory, fit_window
 
     def rotation(t: np.ndarray) -> np.ndarray:  # a pan that slows and turns, no vibration
         return np.stack([2e-4 * t, 0.02 * np.tanh((t - 15) / 6), 1e-4 * t**2], -1)
 
     traj = fit_trajectory(_bands(rotation, 30, 0.7, 1e-4), 0.7)
     assert not traj.vibrates, traj.freqs
+    traj, kind = fit_window(_bands(rotation, 30, 0.7, 1e-4), 0.7)
+    assert kind == "none" and not traj.vibrates, traj.freqs
 
 
 def test_jello_fit_places_off_grid_frequencies_with_one_sinusoid_each() -> None:

@@ -50,9 +50,8 @@ from rsfix.methods.flow.jello import (
     PAIRS_BEFORE,
     BandChain,
     Trajectory,
-    fit_trajectory,
+    fit_window,
     vibration_extra,
-    vibration_kind,
 )
 from rsfix.methods.flow.method import (
     FlowMethodConfig,
@@ -227,7 +226,7 @@ class FlowCorrector:
             if len(pairs) < MIN_PAIRS:
                 cfg = dataclasses.replace(cfg, motion="wobble")  # too few pairs: the two-frame path
             else:
-                traj = fit_trajectory(pairs, cfg.readout)
+                traj, _ = fit_window(pairs, cfg.readout)
                 if traj.vibrates:
                     extra = vibration_extra(traj, i, *before.full(), cfg.readout, tau, cfg.focal_px)
         pair_fit = cfg.motion == "wobble"
@@ -303,8 +302,7 @@ class FlowCorrector:
         pairs, i = self._chain.window([prev, cur, *ahead])
         if len(pairs) < MIN_PAIRS:
             return None, ""
-        traj = fit_trajectory(pairs, cfg.readout)
-        self._window_kind = vibration_kind(traj)
+        traj, self._window_kind = fit_window(pairs, cfg.readout)
         self._window_schedule.record(self._window_kind != "none")
         if self._window_kind != "several":
             return None, self._window_kind

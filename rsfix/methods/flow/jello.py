@@ -28,6 +28,9 @@ frame-to-frame gain ``2 |sin(pi f)|`` is below ``MIN_GAIN`` are not candidates: 
 cycles per frame period a vibration moves every frame alike, frame-to-frame flow cannot see it,
 and a free sinusoid there fits noise instead. Tremor at 0.2-0.4 cycles per frame stays a
 candidate: left out, its aliases 1 +- f were taken in its place (walking clips lost 0.7 dB).
+A window that vibrates at several fast frequencies is refitted with candidates down to
+``SEVERAL_MIN_GAIN`` (:func:`fit_window`): there a component 0.1 cycles from a whole one is a
+motor, not noise.
 
 Correcting (:func:`vibration_extra`): for the pair (k - 1, k), the change the sinusoids make to
 each pixel's displacement to the target time, as ``wobble`` computes it
@@ -77,6 +80,7 @@ from rsfix.methods.flow.wobble import rotation_extra
 WORK_WIDTH = 320  # columns the band observations are computed on (as the readout estimator)
 N_SINES = 4  # sinusoids per axis at most
 MIN_GAIN = 0.8  # candidate frequencies need a frame-to-frame gain 2 |sin(pi f)| of at least this
+SEVERAL_MIN_GAIN = 0.6  # the same, refitting a window that vibrates at several fast frequencies (fit_window)
 PEAK_RATIO = 100.0  # a sinusoid's energy over the median candidate's below which none is taken
 REFINE_SPAN = FREQ_STEP  # a chosen grid frequency is refined within one grid step either side
 REFINE_STEP = 0.0025  # cycles per frame period between the refined candidates
@@ -223,19 +227,21 @@ def _fit_axis(
     d: np.ndarray,
     w: np.ndarray,
     base: np.ndarray,
-    cand: np.ndarray,
+    weighted: tuple[np.ndarray, np.ndarray],
     freqs: np.ndarray,
     times: tuple[np.ndarray, np.ndarray],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One axis: greedy sinusoids (module docstring), each refined off the grid, then a Cauchy refit.
 
-    d [M] increments (rad), w [M] weights, base [M, C] spline increment columns, cand [F, M]
-    complex increment columns of ``freqs`` [F], times (t1, t2) [M] each the increments' start
-    and end times. Returns (spline coefficients [C], chosen frequencies [K], their coefficients [K, 2]).
+    d [M] increments (rad), w [M] weights, base [M, C] spline increment columns, weighted the
+    candidate columns of ``freqs`` [F] and their Gram blocks
+    (:func:`rsfix.methods.flow.readout.weighted_candidates` of their complex increment columns and
+    sqrt(w); the same for every axis), times (t1, t2) [M] each the increments' start and end
+    times. Returns (spline coefficients [C], chosen frequencies [K], their coefficients [K, 2]).
     """
     sw = np.sqrt(w)
     y = d * sw
-    c, gram = weighted_candidates(cand, sw)
+    c, gram = weighted
     cols, chosen = [base], []
     for _ in range(N_SINES):
         q = orth(np.concatenate(cols, 1) * sw[:, None])
@@ -265,22 +271,74 @@ def _fit_axis(
     return beta[:n], np.array(chosen), beta[n:].reshape(-1, 2)
 
 
-def fit_trajectory(pairs: Sequence[PairBands], gamma: float) -> Trajectory:
-    """The rotation trajectory of consecutive pairs (pair j between frames j and j + 1), readout ``gamma``."""
+@dataclass
+class _Design:
+    """What every fit of one window shares: the increments' times t1, t2 [M], the increments
+    delta [M, 3] (rad) and weights w [M], the spline's knots and increment columns base [M, C],
+    and the weighted increment columns of every grid frequency with their Gram blocks."""
+
+    t1: np.ndarray
+    t2: np.ndarray
+    delta: np.ndarray
+    w: np.ndarray
+    knots: np.ndarray
+    base: np.ndarray
+    weighted: tuple[np.ndarray, np.ndarray]
+
+
+def _design(pairs: Sequence[PairBands], gamma: float) -> _Design:
     p = len(pairs)
     k = np.arange(p, dtype=np.float64)[:, None]
     t1 = (k + gamma * np.stack([q.y_own for q in pairs])).ravel()
     t2 = (k + 1 + gamma * np.stack([q.y_other for q in pairs])).ravel()
-    delta = np.concatenate([q.delta for q in pairs])
     w = np.concatenate([q.weight for q in pairs])
     knots = _spline_knots(-1.0, p + 2.0)
+    empty = Trajectory(knots, np.zeros((3, len(knots) - 5)), [np.zeros(0)] * 3, [np.zeros((0, 2))] * 3)
+    base = empty._basis(t2) - empty._basis(t1)
+    # The whole grid at once (uniform: sine_columns' fast path), weighted once for the three axes.
+    weighted = weighted_candidates(sine_columns(t1, t2, FREQS), np.sqrt(w))
+    return _Design(t1, t2, np.concatenate([q.delta for q in pairs]), w, knots, base, weighted)
+
+
+def _fit(design: _Design, min_gain: float) -> Trajectory:
+    keep = 2 * np.abs(np.sin(np.pi * FREQS)) >= min_gain
+    cand, gram = design.weighted
+    weighted = (cand[:, np.repeat(keep, 2)], gram[keep])  # columns interleave cosine and sine
+    knots = design.knots
     traj = Trajectory(knots, np.zeros((3, len(knots) - 5)), [np.zeros(0)] * 3, [np.zeros((0, 2))] * 3)
-    base = traj._basis(t2) - traj._basis(t1)
-    freqs = FREQS[2 * np.abs(np.sin(np.pi * FREQS)) >= MIN_GAIN]
-    cand = sine_columns(t1, t2, freqs)
+    times = (design.t1, design.t2)
     for a in range(3):
-        traj.spline[a], traj.freqs[a], traj.sines[a] = _fit_axis(delta[:, a], w, base, cand, freqs, (t1, t2))
+        traj.spline[a], traj.freqs[a], traj.sines[a] = _fit_axis(
+            design.delta[:, a], design.w, design.base, weighted, FREQS[keep], times
+        )
     return traj
+
+
+def fit_trajectory(pairs: Sequence[PairBands], gamma: float, min_gain: float = MIN_GAIN) -> Trajectory:
+    """The rotation trajectory of consecutive pairs (pair j between frames j and j + 1), readout
+    ``gamma``, with candidate frequencies whose frame-to-frame gain is at least ``min_gain``."""
+    return _fit(_design(pairs, gamma), min_gain)
+
+
+def fit_window(pairs: Sequence[PairBands], gamma: float) -> tuple[Trajectory, str]:
+    """The window's trajectory and what it says about vibration (:func:`vibration_kind`).
+
+    Whether the window vibrates is decided with the candidates of ``MIN_GAIN`` (near whole
+    cycles per frame a free sinusoid fits parallax and flow noise: at 0.5 for every window, car
+    clips took spurious ones and lost up to 9 dB). Once it vibrates at several fast frequencies
+    (a drone's motors), a component 0.1-0.13 cycles from a whole one is far more likely a
+    vibration than noise, so the window is refitted with the candidates down to
+    ``SEVERAL_MIN_GAIN`` (0.097 cycles from a whole one), and that trajectory corrects it.
+    Measured with ``video`` on 20 realistic drone clips (docs/flow-method.md, "Near whole
+    cycles, once a window vibrates"): +0.21 dB mean (+0.10 on the 8 not used to choose), up to
+    +2.1, at most -0.05; refitting with 0.45 lost 0.2-0.5 dB on two of them, 0.35 up to 4.4.
+    """
+    design = _design(pairs, gamma)
+    traj = _fit(design, MIN_GAIN)
+    kind = vibration_kind(traj)
+    if kind == "several":
+        traj = _fit(design, SEVERAL_MIN_GAIN)
+    return traj, kind
 
 
 def vibration_kind(traj: Trajectory) -> str:
@@ -346,6 +404,7 @@ __all__ = [
     "PairBands",
     "Trajectory",
     "fit_trajectory",
+    "fit_window",
     "pair_bands",
     "vibration_kind",
     "vibration_extra",
