@@ -287,6 +287,7 @@ class _Design:
 
 
 def _design(pairs: Sequence[PairBands], gamma: float) -> _Design:
+    """The shared part of every fit of the consecutive ``pairs`` at readout ``gamma``."""
     p = len(pairs)
     k = np.arange(p, dtype=np.float64)[:, None]
     t1 = (k + gamma * np.stack([q.y_own for q in pairs])).ravel()
@@ -301,6 +302,8 @@ def _design(pairs: Sequence[PairBands], gamma: float) -> _Design:
 
 
 def _fit(design: _Design, min_gain: float) -> Trajectory:
+    """The trajectory of one window, with the candidate frequencies whose frame-to-frame gain
+    2 |sin(pi f)| is at least ``min_gain`` (module docstring)."""
     keep = 2 * np.abs(np.sin(np.pi * FREQS)) >= min_gain
     cand, gram = design.weighted
     weighted = (cand[:, np.repeat(keep, 2)], gram[keep])  # columns interleave cosine and sine
