@@ -34,6 +34,7 @@ from _common import add_clip_arguments, clip_plan, to_u8  # noqa: E402
 from oracle_row_correction import flow_with_extra, row_fits  # noqa: E402
 
 from rsfix.data.trajectories import render_clip  # noqa: E402
+from rsfix.evaluation.metrics import psnr  # noqa: E402
 from rsfix.methods.flow.flows import dis_for  # noqa: E402
 from rsfix.methods.flow.method import FlowMethodConfig, run_flow_method  # noqa: E402
 from rsfix.methods.registry import build_corrector  # noqa: E402
@@ -41,9 +42,8 @@ from rsfix.pipeline.stream import correct_frames  # noqa: E402
 
 
 def masked_psnr(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
-    """PSNR (dB) of two HxWx3 uint8 images over the HxW bool ``mask``."""
-    d = (a.astype(np.float64) - b.astype(np.float64))[mask] / 255.0
-    return float(-10.0 * np.log10(np.mean(d**2) + 1e-12))
+    """PSNR (dB) of two HxWx3 uint8 images over the HxW bool ``mask`` (the metric of the evaluation)."""
+    return psnr(a.astype(np.float32) / 255.0, b.astype(np.float32) / 255.0, mask)
 
 
 def clip_scores(clip: dict, gamma: float) -> dict[str, float]:

@@ -231,7 +231,6 @@ def test_a_walks_tremor_is_not_read_as_a_readout_near_zero_from_a_file(tmp_path)
     from rsfix.pipeline.readout_pass import estimate_file_readout
 
     frames = list(render_clip(9520, "walk", 32, width=640, height=480, gamma=0.69, textures="val", truth=False)["rs"])
-    frames = [np.clip(np.rint(f * 255), 0, 255).astype(np.uint8) if f.dtype != np.uint8 else f for f in frames]
     est = estimate_file_readout(_write(tmp_path / "walk.mkv", frames)).estimate
     used, _ = correction_readout(est, video=True)
     assert used >= 0.3 and est.interval[0] <= 0.69 <= est.interval[1], est

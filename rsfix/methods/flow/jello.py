@@ -194,6 +194,11 @@ class Trajectory:
     freqs: list[np.ndarray]
     sines: list[np.ndarray]
 
+    @classmethod
+    def empty(cls, knots: np.ndarray) -> Trajectory:
+        """A trajectory on ``knots`` with no motion yet (zero spline, no sinusoid)."""
+        return cls(knots, np.zeros((3, len(knots) - 5)), [np.zeros(0)] * 3, [np.zeros((0, 2))] * 3)
+
     @property
     def vibrates(self) -> bool:
         return any(len(f) for f in self.freqs)
@@ -294,7 +299,7 @@ def _design(pairs: Sequence[PairBands], gamma: float) -> _Design:
     t2 = (k + 1 + gamma * np.stack([q.y_other for q in pairs])).ravel()
     w = np.concatenate([q.weight for q in pairs])
     knots = _spline_knots(-1.0, p + 2.0)
-    empty = Trajectory(knots, np.zeros((3, len(knots) - 5)), [np.zeros(0)] * 3, [np.zeros((0, 2))] * 3)
+    empty = Trajectory.empty(knots)
     base = empty._basis(t2) - empty._basis(t1)
     # The whole grid at once (uniform: sine_columns' fast path), weighted once for the three axes.
     weighted = weighted_candidates(sine_columns(t1, t2, FREQS), np.sqrt(w))
@@ -307,8 +312,7 @@ def _fit(design: _Design, min_gain: float) -> Trajectory:
     keep = 2 * np.abs(np.sin(np.pi * FREQS)) >= min_gain
     cand, gram = design.weighted
     weighted = (cand[:, np.repeat(keep, 2)], gram[keep])  # columns interleave cosine and sine
-    knots = design.knots
-    traj = Trajectory(knots, np.zeros((3, len(knots) - 5)), [np.zeros(0)] * 3, [np.zeros((0, 2))] * 3)
+    traj = Trajectory.empty(design.knots)
     times = (design.t1, design.t2)
     for a in range(3):
         traj.spline[a], traj.freqs[a], traj.sines[a] = _fit_axis(
