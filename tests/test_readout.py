@@ -201,6 +201,71 @@ def test_second_differences_cancel_parallax() -> None:
     assert estimate_smooth(observations(turning=False)).value is None
 
 
+def _driving_second_differences(gamma: float, bumps: bool):
+    """Second differences of a car-mounted camera (exact, model timing, plus flow noise): damped
+    pitch bumps and a drive into a bend and out of it (or, without ``bumps``, a steady pitch and
+    yaw rate), over a road whose looming does not cancel in the sum of the two flows. Each point below the horizon
+    speeds up away from the image centre as the car nears it, by up to 0.6 px per frame squared
+    (larger than the readout's own row pattern), and by more when a bump tilts the camera down."""
+    from rsfix.methods.flow.smooth_readout import SecondDifferences, _jacobian
+
+    h, w, focal = 240, 320, 320.0
+    rng = np.random.default_rng(2)
+    ys, xs = np.meshgrid(np.arange(10.0, h, 20.0), np.arange(10.0, w, 20.0), indexing="ij")
+    xy = np.stack([xs.ravel(), ys.ravel()], 1)
+    below = np.clip((xy[:, 1] - 100.0) / 140.0, 0.0, None)  # 0 at the horizon, 1 at the bottom row
+    away = (xy - np.array([(w - 1) / 2.0, (h - 1) / 2.0])) / 160.0
+    looming = 0.6 * below[:, None] ** 2 * away  # px per frame squared
+
+    def theta(t: np.ndarray) -> np.ndarray:  # [n, 3] rad
+        if not bumps:
+            return np.stack([0.002 * t, 0.01 * t, 0 * t], 1)
+        s = np.clip(t - 6.0, 0.0, None)
+        pitch = 0.02 * np.exp(-s / 12.0) * np.sin(np.pi * s / 10.0) ** 2  # 1.1 deg bumps, no kink at the onset
+        yaw = 0.03 * 5.0 * np.log(np.cosh((t - 15.0) / 5.0))  # into a bend and out of it
+        return np.stack([pitch, yaw, 0 * t], 1)
+
+    def gain(t: np.ndarray) -> np.ndarray:  # the looming grows as the camera pitches down
+        return 1.0 + 20.0 * theta(t)[:, 0]
+
+    n = len(xy)
+    frames, fwds, backs = [], [], []
+    for k in range(1, 30):
+        t = k + gamma * (xy[:, 1] + 0.5) / h
+        flows = []
+        for step in (1, -1):
+            d = np.zeros((n, 2))
+            for _ in range(8):
+                t2 = k + step + gamma * (xy[:, 1] + d[:, 1] + 0.5) / h
+                rot = theta(t2) - theta(t)
+                d = np.einsum("mci,mi->mc", _jacobian(xy + d / 2, h, w, focal), rot)
+                d += looming * (gain(t) * (t2 - t) ** 2 / 2.0)[:, None]
+            flows.append(d)
+        frames.append(np.full(n, k))
+        fwds.append(flows[0])
+        backs.append(flows[1])
+    fwd = np.concatenate(fwds) + rng.normal(0.0, 0.05, (29 * n, 2))
+    back = np.concatenate(backs) + rng.normal(0.0, 0.05, (29 * n, 2))
+    return SecondDifferences(
+        np.concatenate(frames), np.zeros(len(fwd), int), np.tile(xy, (29, 1)), fwd, back, fwd + back,
+        np.ones(len(fwd)), h, w, focal,
+    )  # fmt: skip
+
+
+def test_a_forward_drives_looming_does_not_hide_the_readout() -> None:
+    """A car's pitch bumps and turn over a looming road (which does not cancel in the second
+    differences, and moves with the pitch): the readout comes out right; the same road at a
+    steady pitch and yaw rate says nothing."""
+    from rsfix.methods.flow.smooth_readout import estimate_smooth
+
+    for gamma in (0.6, 0.65):
+        # Without the looming terms (smooth_readout._looming) both say "cannot tell".
+        est = estimate_smooth(_driving_second_differences(gamma, bumps=True))
+        assert est.value is not None and abs(est.value - gamma) <= 0.06, est
+        assert est.interval[0] <= gamma <= est.interval[1]
+    assert estimate_smooth(_driving_second_differences(0.65, bumps=False)).value is None
+
+
 def _exact_tracks(gamma: float, turning: bool, bob: bool):
     """Point tracks of a rotating and translating camera that obey the model's own timing (each
     step's row times, the Jacobian at its midpoint; fixed-point iteration), plus 0.05 px of flow

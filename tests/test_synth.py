@@ -211,6 +211,31 @@ def test_render_sequence_frames_and_flows() -> None:
     assert seq["rs"].dtype == np.float32 and 0.0 <= seq["rs"].min() and seq["rs"].max() <= 1.0
 
 
+def test_pair_flows_map_each_rs_frame_onto_its_neighbour() -> None:
+    # The exact optical flow between consecutive RS frames (each row at its own time): what DIS
+    # should find, used to tell optical-flow errors from motion-model errors.
+    w, h = 160, 120
+    seq = render_sequence(16, SynthConfig(width=w, height=h, gamma=0.8, textures="train"), 3, SHAKY, pair_flows=True)
+    ys, xs = np.mgrid[0:h, 0:w].astype(np.float32)
+    grid = np.stack([xs, ys], axis=-1)
+    assert not seq["pair_flow_valid"][0].any()
+    for k in (1, 2):
+        for j, (src, dst) in enumerate(((k - 1, k), (k, k - 1))):
+            flow, valid = seq["pair_flow"][k, j], seq["pair_flow_valid"][k, j]
+            assert valid.mean() > 0.6
+            # Sampling the other RS frame at p + flow gives back this frame's colour at p.
+            warped = _sample(seq["rs"][dst], grid + flow)
+            exact = psnr(warped[valid], seq["rs"][src][valid])
+            assert exact > 30.0, exact
+            assert exact > psnr(seq["rs"][dst][valid], seq["rs"][src][valid]) + 8.0
+        # Forward then backward returns to the start where both are valid.
+        fwd, back = seq["pair_flow"][k, 0], seq["pair_flow"][k, 1]
+        back_valid = _sample(seq["pair_flow_valid"][k, 1].astype(np.float32), grid + fwd) > 0.999
+        both = seq["pair_flow_valid"][k, 0] & back_valid
+        round_trip = fwd + _sample(back, grid + fwd)
+        assert np.median(np.abs(round_trip[both])) < 0.05
+
+
 def test_cli_writes_carla_layout_that_synthfolder_reads(tmp_path: Path) -> None:
     from rsfix.cli.main import app
     from rsfix.data.datasets import SynthFolder

@@ -536,6 +536,19 @@ def undistortion_flow(
     return np.where(valid[..., None], flow, 0.0).astype(np.float32), valid
 
 
+def pair_flow(camera: Camera, planes: list[Plane], view: View, frame: int) -> tuple[np.ndarray, np.ndarray]:
+    """Flow [H, W, 2] float32 (x, y) from each pixel of the RS ``view`` to where its surface point
+    appears in RS frame ``frame``, at that frame's own row time (:func:`rs_project`), and validity
+    [H, W] bool (row search converged, inside that frame, not occluded there): the exact optical
+    flow between two RS frames, what DIS estimates (zero where invalid)."""
+    h, w = camera.height, camera.width
+    xy, t, ok = rs_project(camera, frame, view.points)
+    ys, xs = np.mgrid[0:h, 0:w].astype(np.float64)
+    flow = xy - np.stack([xs, ys], axis=-1)
+    valid = ok & _in_image(camera, xy, np.ones(t.shape)) & visible_from(camera, planes, t, view.points, view.hits.plane)
+    return np.where(valid[..., None], flow, 0.0).astype(np.float32), valid
+
+
 def recoverable_mask(camera: Camera, planes: list[Plane], target: View, frame: int) -> np.ndarray:
     """[H, W] bool: the GS target pixel's surface point is seen by RS frame ``frame``
     (projects inside that frame at its own row time and is not occluded there)."""

@@ -26,6 +26,7 @@ from rsfix.data.render import (
     Motion,
     Plane,
     View,
+    pair_flow,
     recoverable_mask,
     render_gs,
     render_rs,
@@ -288,7 +289,12 @@ def render_pair(seed: int, cfg: SynthConfig, motion: Motion | None = None) -> di
 
 
 def render_sequence(
-    seed: int, cfg: SynthConfig, n_frames: int, motion: Motion | None = None, flows: bool = False
+    seed: int,
+    cfg: SynthConfig,
+    n_frames: int,
+    motion: Motion | None = None,
+    flows: bool = False,
+    pair_flows: bool = False,
 ) -> dict[str, Any]:
     """Render ``n_frames`` consecutive RS frames with their GS frames, deterministic from ``seed``.
 
@@ -297,6 +303,10 @@ def render_sequence(
     [N, H, W] bool (gs_f of frame k seen by RS frame k: the mask of pair (k-1, k)) and ``meta``.
     With ``flows``: ``flow`` [N, 2, H, W, 2] and ``flow_valid`` [N, 2, H, W], entry k holding
     the flows of RS frames k-1 and k to gs_f of frame k (entry 0 is all invalid).
+    With ``pair_flows``: ``pair_flow`` [N, 2, H, W, 2] and ``pair_flow_valid`` [N, 2, H, W], entry
+    k holding the exact optical flows between RS frames k-1 and k, forward (k-1 -> k) and
+    backward (k -> k-1) (:func:`rsfix.data.render.pair_flow`; entry 0 is all invalid): what an
+    optical-flow estimator should find, for telling flow errors from motion-model errors.
     With ``cfg.realism`` other than "clean": ``rs`` degraded as in :func:`render_pair`,
     ``rs_clean`` [N, H, W, 3] exact, ``meta["degradation"]``.
     """
@@ -311,6 +321,8 @@ def render_sequence(
     out: dict[str, Any] = {k: [] for k in ("rs", "gs_f", "gs_m", "mask") + (("rs_clean",) if realistic else ())}
     flow = np.zeros((n_frames, 2, h, w, 2), np.float32)
     valid = np.zeros((n_frames, 2, h, w), bool)
+    pflow = np.zeros((n_frames, 2, h, w, 2), np.float32) if pair_flows else None
+    pvalid = np.zeros((n_frames, 2, h, w), bool) if pair_flows else None
     prev: View | None = None
     for k in range(n_frames):
         rs = render_rs(camera, planes, k)
@@ -326,10 +338,15 @@ def render_sequence(
         if flows and prev is not None:
             for j, v in enumerate((prev, rs)):
                 flow[k, j], valid[k, j] = undistortion_flow(camera, planes, v, float(k))
+        if pflow is not None and pvalid is not None and prev is not None:
+            pflow[k, 0], pvalid[k, 0] = pair_flow(camera, planes, prev, k)
+            pflow[k, 1], pvalid[k, 1] = pair_flow(camera, planes, rs, k - 1)
         prev = rs
     result: dict[str, Any] = {k: np.stack(v) for k, v in out.items()}
     if flows:
         result["flow"], result["flow_valid"] = flow, valid
+    if pair_flows:
+        result["pair_flow"], result["pair_flow_valid"] = pflow, pvalid
     meta["n_frames"] = n_frames
     result["meta"] = meta
     return result

@@ -170,17 +170,19 @@ def render_clip(
     textures: str = "train",
     truth: bool = True,
     flows: bool = False,
+    pair_flows: bool = False,
 ) -> dict[str, Any]:
     """A whole clip of ``kind``: :func:`rsfix.data.synth.render_sequence`'s dict (``rs`` degraded,
     ``gs_f``/``gs_m`` per frame, ``meta`` with ``trajectory`` = kind; with ``flows`` also the
-    exact undistortion flows ``flow``/``flow_valid``) or, with ``truth=False``, only
+    exact undistortion flows ``flow``/``flow_valid``; with ``pair_flows`` the exact optical flows
+    between consecutive RS frames ``pair_flow``/``pair_flow_valid``) or, with ``truth=False``, only
     ``{"rs": [N, H, W, 3] uint8 RGB, "meta": {...}}`` (about 3x faster)."""
     cfg = clip_config(kind, width, height, gamma, textures)
     motion = clip_motion(seed, kind, n_frames, fps)
     if not truth:
         frames = render_rs_frames(seed, cfg, n_frames, motion)
         return {"rs": np.stack(frames), "meta": {"seed": int(seed), "gamma": gamma, "trajectory": kind}}
-    out = render_sequence(seed, cfg, n_frames, motion, flows=flows)
+    out = render_sequence(seed, cfg, n_frames, motion, flows=flows, pair_flows=pair_flows)
     out["meta"]["trajectory"] = kind
     return out
 

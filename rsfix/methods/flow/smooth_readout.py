@@ -84,6 +84,7 @@ MAX_WIDTH = 0.4  # widest interval still reported (as an approximate value)
 MIN_FRAMES = 8  # second differences a run needs to be fitted
 WINDOW_FRAMES = 32  # centre frames per separately fitted window
 MIN_SIGNAL = 3.0  # median |second difference| over the fit's noise scale below which nothing is told
+LOOM_BLOCK_PX = 40  # work pixels per side of the blocks with their own looming terms (frame_cells' cells at 4 px)
 
 
 @dataclass
@@ -215,6 +216,7 @@ class _Run:
     weight: np.ndarray
 
     first: np.ndarray  # [2M] fwd - back, the first differences that anchor the slow part of Theta
+    looming: sparse.csr_matrix  # [2M, L] the looming terms' columns of the second differences (_looming)
 
     def design(self, gamma: float, step: float) -> tuple[sparse.csr_matrix, sparse.csr_matrix]:
         """[2M, 3K] sparse each: the second difference of each cell per spline coefficient
@@ -229,7 +231,9 @@ class _Run:
         prv = [[sparse.diags(self.jac_prev[:, c, a]) @ dm for a in range(3)] for c in range(2)]
         second = sparse.bmat([[n + p for n, p in zip(rn, rp)] for rn, rp in zip(nxt, prv)], format="csr")
         first = sparse.bmat([[n - p for n, p in zip(rn, rp)] for rn, rp in zip(nxt, prv)], format="csr")
-        return second, first
+        # The looming terms enter the second differences only (the first differences anchor Theta).
+        blank = sparse.csr_matrix((first.shape[0], self.looming.shape[1]))
+        return sparse.hstack([second, self.looming], format="csr"), sparse.hstack([first, blank], format="csr")
 
 
 def _runs(sd: SecondDifferences) -> list[_Run]:
@@ -259,7 +263,35 @@ def _run(sd: SecondDifferences, sel: np.ndarray) -> _Run:
         sd.second[sel].T.reshape(-1),
         np.tile(sd.weight[sel], 2),
         (fwd - back).T.reshape(-1),
+        _looming(sd.frame[sel], xy, fwd),
     )
+
+
+def _looming(frame: np.ndarray, xy: np.ndarray, fwd: np.ndarray) -> sparse.csr_matrix:
+    """[2M, 4B] nuisance columns of the second differences of one run (rows: the horizontal
+    components, then the vertical ones): per block of LOOM_BLOCK_PX and component, a constant
+    and a multiple of the camera's pitch.
+
+    A forward drive does not cancel in the sum of the two flows: a road point's image speeds up
+    as the camera nears it, by about the same amount at the same place of every frame while the
+    speed holds (the road keeps its place in the view), and the horizon, and that amount with it,
+    moves with the car's pitch. The pitch comes from the flows themselves: the running sum of
+    the frames' median vertical flow to the next frame, less its linear trend, scaled to [-1, 1].
+    Measured (docs/flow-method.md, "From smooth motion"): without these terms the simulator's car
+    clips said "cannot tell" even from its exact flows.
+    """
+    block = np.floor(xy / LOOM_BLOCK_PX).astype(np.int64)
+    _, index = np.unique(block[:, 1] * (int(block[:, 0].max()) + 1) + block[:, 0], return_inverse=True)
+    frames, at = np.unique(frame, return_inverse=True)
+    rate = np.array([np.median(fwd[at == i, 1]) for i in range(len(frames))])
+    pitch = np.cumsum(rate)
+    if len(frames) > 1:
+        pitch = pitch - np.polyval(np.polyfit(frames.astype(np.float64), pitch, 1), frames)
+    pitch = pitch / (np.abs(pitch).max() + 1e-9)
+    m, b = len(frame), int(index.max()) + 1
+    ind = sparse.csr_matrix((np.ones(m), (np.arange(m), index)), shape=(m, b))
+    per_component = sparse.hstack([ind, sparse.diags(pitch[at]) @ ind], format="csr")
+    return sparse.block_diag([per_component, per_component], format="csr")
 
 
 def _penalty(ncols: int, axes: int = 3, order: int = 3) -> np.ndarray:
@@ -282,7 +314,9 @@ def _irls(
     wt = w0.copy()
     s2 = 1.0 if scale is None else scale
     s1 = 1.0
-    pen = _penalty(x.shape[1])
+    spline = x.shape[1] - run.looming.shape[1]
+    pen = np.zeros((x.shape[1], x.shape[1]))
+    pen[:spline, :spline] = _penalty(spline)  # the looming terms are not smoothed
     r = y
     for it in range(IRLS_ITERS):
         ws = wt * np.concatenate([np.ones(n2), np.full(len(run.first), ANCHOR * (s2 / s1) ** 2)])
