@@ -39,6 +39,12 @@ its change from frame to frame, which is what pins gamma, whatever the scene's d
   the two noise variances, Cauchy-robust): they pin what the second differences cannot see
   and barely touch the rest. Only the second differences enter the cost that decides gamma.
   (Measured: ``ANCHOR`` from 0.1 to 1 gives the same estimates; 0.01 lets the drift loose.)
+* A forward drive does not cancel: a road point's image speeds up as the camera nears it. At
+  a steady speed that is about the same at the same place of every frame, and it moves with
+  the horizon when the car pitches, so the fit has, per block of ``LOOM_BLOCK_PX`` and
+  component, a constant and a multiple of the camera's pitch (:func:`_looming`). Measured on
+  the simulator's car clips: without them every car said "cannot tell", even from exact flows,
+  and the same clips without the forward drive answered.
 
 Per cell of 10x10 grid points (40x40 work pixels), s is the median of the per-point sums (so
 each point's own parallax cancels before the median), over points whose two flows pass the
@@ -53,8 +59,9 @@ and 1.0, the fallback, so its best fit is the better number to correct with); ot
 noise (``MIN_SIGNAL``): a global-shutter zoom (ffmpeg's mandelbrot) otherwise got 0.45.
 
 Accuracy (simulator, docs/flow-method.md "Estimating the readout"): it answers on a minority
-of smooth-motion clips (walking, turning pans; car clips almost never), and then mostly within
-0.05; intervals of 0.1-0.6. So its value is reported as approximate, with its interval.
+of smooth-motion clips (walking, turning pans; since the looming terms some car clips), and
+then mostly within 0.05; intervals of 0.1-0.6. So its value is reported as approximate, with
+its interval.
 """
 
 from __future__ import annotations
@@ -219,8 +226,9 @@ class _Run:
     looming: sparse.csr_matrix  # [2M, L] the looming terms' columns of the second differences (_looming)
 
     def design(self, gamma: float, step: float) -> tuple[sparse.csr_matrix, sparse.csr_matrix]:
-        """[2M, 3K] sparse each: the second difference of each cell per spline coefficient
-        (module docstring), and its first difference fwd - back (for the anchor)."""
+        """[2M, 3K + L] sparse each: the second difference of each cell per spline coefficient
+        (module docstring) and per looming term, and its first difference fwd - back (for the
+        anchor; zero on the looming terms)."""
         u, up, um = self.rows
         k = self.frame * step
         t, tp, tm = k + gamma * u, k + step + gamma * up, k - step + gamma * um
@@ -322,7 +330,9 @@ def _irls(
         ws = wt * np.concatenate([np.ones(n2), np.full(len(run.first), ANCHOR * (s2 / s1) ** 2)])
         xw = sparse.diags(ws) @ x
         a = (x.T @ xw).toarray()
-        a += ROUGHNESS * np.trace(a) / np.trace(pen) * pen + RIDGE * np.trace(a) / a.shape[0] * np.eye(a.shape[0])
+        # The roughness is relative to the spline's own data term, whatever the looming terms hold.
+        data = np.trace(a[:spline, :spline])
+        a += ROUGHNESS * data / np.trace(pen) * pen + RIDGE * np.trace(a) / a.shape[0] * np.eye(a.shape[0])
         beta = np.linalg.solve(a, xw.T @ y)
         r = y - x @ beta
         if scale is None:
