@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 import pytest
 from motions import turning_pan
@@ -150,11 +152,51 @@ def test_the_same_pan_at_a_constant_rate_cannot_tell() -> None:
     assert est.value is None and est.reason.startswith("cannot tell"), est
 
 
+def _exact_second_differences(
+    xy: np.ndarray,
+    theta: Callable[[np.ndarray], np.ndarray],
+    extra: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    gamma: float,
+    rng: np.random.Generator,
+    h: int = 240,
+    w: int = 320,
+    focal: float = 320.0,
+):
+    """Second differences of cells at xy [n, 2] over frames 1..29: flows to both neighbours that
+    obey the model's own timing (each match's row time, the Jacobian at the flow's midpoint),
+    solved by fixed-point iteration, for the rotation ``theta(t) -> [n, 3]`` rad plus the image
+    displacement ``extra(t, t2) -> [n, 2]`` px that no rotation makes (parallax, looming), plus
+    0.05 px of flow noise (cell medians of DIS flow, the realistic clips' noise scale)."""
+    from rsfix.methods.flow.smooth_readout import SecondDifferences, _jacobian
+
+    n = len(xy)
+    frames, fwds, backs = [], [], []
+    for k in range(1, 30):
+        t = k + gamma * (xy[:, 1] + 0.5) / h
+        flows = []
+        for step in (1, -1):
+            d = np.zeros((n, 2))
+            for _ in range(8):
+                t2 = k + step + gamma * (xy[:, 1] + d[:, 1] + 0.5) / h
+                rot = theta(t2) - theta(t)
+                d = np.einsum("mci,mi->mc", _jacobian(xy + d / 2, h, w, focal), rot) + extra(t, t2)
+            flows.append(d)
+        frames.append(np.full(n, k))
+        fwds.append(flows[0])
+        backs.append(flows[1])
+    fwd = np.concatenate(fwds) + rng.normal(0.0, 0.05, (29 * n, 2))
+    back = np.concatenate(backs) + rng.normal(0.0, 0.05, (29 * n, 2))
+    return SecondDifferences(
+        np.concatenate(frames), np.zeros(len(fwd), int), np.tile(xy, (29, 1)), fwd, back, fwd + back,
+        np.ones(len(fwd)), h, w, focal,
+    )  # fmt: skip
+
+
 def test_second_differences_cancel_parallax() -> None:
     """Second differences of a rotating and translating camera (exact, plus flow noise), whose
     parallax is larger than the rotation's own second difference everywhere: the readout comes
     out right, and a steady rotation says nothing."""
-    from rsfix.methods.flow.smooth_readout import SecondDifferences, _jacobian, estimate_smooth
+    from rsfix.methods.flow.smooth_readout import estimate_smooth
 
     h, w, focal, gamma = 240, 320, 320.0, 0.7
     rng = np.random.default_rng(0)
@@ -169,32 +211,11 @@ def test_second_differences_cancel_parallax() -> None:
         tremor = [0.0005 * np.sin(2 * np.pi * 0.3 * t), 0.0003 * np.sin(2 * np.pi * 0.23 * t + 1)]
         return np.stack([tremor[0], yaw, tremor[1]], 1)
 
-    def observations(turning: bool) -> SecondDifferences:
-        """Flows to both neighbours that obey the model's own timing (each match's row time, the
-        Jacobian at the flow's midpoint), solved by fixed-point iteration, plus the parallax."""
-        n = len(xy)
+    def observations(turning: bool):
         par = np.stack([2.0 * rho, 0.3 * rho], 1)  # px per frame: sideways drift over near planes
-        frames, fwds, backs = [], [], []
-        for k in range(1, 30):
-            t = k + gamma * (xy[:, 1] + 0.5) / h
-            flows = []
-            for step in (1, -1):
-                d = np.zeros((n, 2))
-                for _ in range(8):
-                    t2 = k + step + gamma * (xy[:, 1] + d[:, 1] + 0.5) / h
-                    rot = theta(t2, turning) - theta(t, turning)
-                    d = np.einsum("mci,mi->mc", _jacobian(xy + d / 2, h, w, focal), rot) + par * (t2 - t)[:, None]
-                flows.append(d)
-            frames.append(np.full(n, k))
-            fwds.append(flows[0])
-            backs.append(flows[1])
-        # Cell medians of DIS flow are good to about 0.05 px (the realistic clips' noise scale).
-        fwd = np.concatenate(fwds) + rng.normal(0.0, 0.05, (29 * n, 2))
-        back = np.concatenate(backs) + rng.normal(0.0, 0.05, (29 * n, 2))
-        return SecondDifferences(
-            np.concatenate(frames), np.zeros(len(fwd), int), np.tile(xy, (29, 1)), fwd, back, fwd + back,
-            np.ones(len(fwd)), h, w, focal,
-        )  # fmt: skip
+        return _exact_second_differences(
+            xy, lambda t: theta(t, turning), lambda t, t2: par * (t2 - t)[:, None], gamma, rng, h, w, focal
+        )
 
     est = estimate_smooth(observations(turning=True))
     assert est.value is not None and abs(est.value - gamma) <= 0.03, est
@@ -202,15 +223,13 @@ def test_second_differences_cancel_parallax() -> None:
 
 
 def _driving_second_differences(gamma: float, bumps: bool):
-    """Second differences of a car-mounted camera (exact, model timing, plus flow noise): damped
+    """Second differences of a car-mounted camera (:func:`_exact_second_differences`): damped
     pitch bumps and a drive into a bend and out of it (or, without ``bumps``, a steady pitch and
-    yaw rate), over a road whose looming does not cancel in the sum of the two flows. Each point below the horizon
-    speeds up away from the image centre as the car nears it, by up to 0.6 px per frame squared
-    (larger than the readout's own row pattern), and by more when a bump tilts the camera down."""
-    from rsfix.methods.flow.smooth_readout import SecondDifferences, _jacobian
-
-    h, w, focal = 240, 320, 320.0
-    rng = np.random.default_rng(2)
+    yaw rate), over a road whose looming does not cancel in the sum of the two flows. Each point
+    below the horizon speeds up away from the image centre as the car nears it, by up to 0.6 px
+    per frame squared (larger than the readout's own row pattern), and by more when a bump tilts
+    the camera down."""
+    h, w = 240, 320
     ys, xs = np.meshgrid(np.arange(10.0, h, 20.0), np.arange(10.0, w, 20.0), indexing="ij")
     xy = np.stack([xs.ravel(), ys.ravel()], 1)
     below = np.clip((xy[:, 1] - 100.0) / 140.0, 0.0, None)  # 0 at the horizon, 1 at the bottom row
@@ -225,31 +244,10 @@ def _driving_second_differences(gamma: float, bumps: bool):
         yaw = 0.03 * 5.0 * np.log(np.cosh((t - 15.0) / 5.0))  # into a bend and out of it
         return np.stack([pitch, yaw, 0 * t], 1)
 
-    def gain(t: np.ndarray) -> np.ndarray:  # the looming grows as the camera pitches down
-        return 1.0 + 20.0 * theta(t)[:, 0]
+    def loom(t: np.ndarray, t2: np.ndarray) -> np.ndarray:  # grows as the camera pitches down
+        return looming * ((1.0 + 20.0 * theta(t)[:, 0]) * (t2 - t) ** 2 / 2.0)[:, None]
 
-    n = len(xy)
-    frames, fwds, backs = [], [], []
-    for k in range(1, 30):
-        t = k + gamma * (xy[:, 1] + 0.5) / h
-        flows = []
-        for step in (1, -1):
-            d = np.zeros((n, 2))
-            for _ in range(8):
-                t2 = k + step + gamma * (xy[:, 1] + d[:, 1] + 0.5) / h
-                rot = theta(t2) - theta(t)
-                d = np.einsum("mci,mi->mc", _jacobian(xy + d / 2, h, w, focal), rot)
-                d += looming * (gain(t) * (t2 - t) ** 2 / 2.0)[:, None]
-            flows.append(d)
-        frames.append(np.full(n, k))
-        fwds.append(flows[0])
-        backs.append(flows[1])
-    fwd = np.concatenate(fwds) + rng.normal(0.0, 0.05, (29 * n, 2))
-    back = np.concatenate(backs) + rng.normal(0.0, 0.05, (29 * n, 2))
-    return SecondDifferences(
-        np.concatenate(frames), np.zeros(len(fwd), int), np.tile(xy, (29, 1)), fwd, back, fwd + back,
-        np.ones(len(fwd)), h, w, focal,
-    )  # fmt: skip
+    return _exact_second_differences(xy, theta, loom, gamma, np.random.default_rng(2), h, w)
 
 
 def test_a_forward_drives_looming_does_not_hide_the_readout() -> None:
