@@ -129,14 +129,22 @@ def test_safetensors_whose_header_length_starts_with_0x80_is_still_safetensors(
     official_weights_path: Path, tmp_path: Path
 ) -> None:
     # The first byte of a safetensors file is the low byte of its header length; 0x80 is also
-    # the pickle protocol marker. Pad the metadata until that byte is 0x80.
+    # the pickle protocol marker. Pad the metadata until that byte is 0x80. Each padding
+    # character lengthens the header by one (safetensors may round it up to 8 bytes, and 0x80
+    # is a multiple of 8), so the padding is computed from one file, not searched by writing
+    # the whole state dict hundreds of times.
     model, _ = load_sunet(official_weights_path)
     sd = model.state_dict()
-    for pad in range(0, 512):
-        out = tmp_path / "m.safetensors"
+    out = tmp_path / "m.safetensors"
+    save_safetensors(sd, out, note="")
+    with out.open("rb") as f:
+        first = f.read(1)[0]
+    guess = (0x80 - first) % 256
+    for pad in sorted(range(max(0, guess - 8), guess + 9), key=lambda p: abs(p - guess)):
         save_safetensors(sd, out, note="x" * pad)
-        if out.read_bytes()[0] == 0x80:
-            break
+        with out.open("rb") as f:
+            if f.read(1)[0] == 0x80:
+                break
     else:
         pytest.fail("could not make a header length with low byte 0x80")
     _, info = read_weights(out)

@@ -119,7 +119,8 @@ def test_stdin_to_stdout_pipeline(clips: dict[str, Path], tmp_path: Path) -> Non
 def test_closed_stdout_ends_quietly(tmp_path: Path) -> None:
     # ~170 kB of Matroska, well over a pipe's 64 kB buffer: the pipe closes mid-stream.
     clip = make_clip(tmp_path / "big.mkv", size="320x240", frames=60, source="mandelbrot")
-    cmd = [*RSFIX, "correct", str(clip), "-o", "-", "--method", "flow"]
+    # The readout is told: estimating it first (a separate pass) has nothing to do with pipes.
+    cmd = [*RSFIX, "correct", str(clip), "-o", "-", "--method", "flow", "--readout", "0.8"]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV)
     assert p.stdout is not None
     p.stdout.read(100)
