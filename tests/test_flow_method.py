@@ -336,3 +336,26 @@ def test_wobble_output_contract_on_odd_and_tiny_sizes(size: tuple[int, int], cfg
         assert flow.shape == (size[1], size[0], 2) and flow.dtype == np.float32 and np.isfinite(flow).all()
     if size[0] > 100:  # enough texture to see the vibration: the model changed the result
         assert not np.array_equal(out.image, correct_pair_flow(prev, cur, FlowMethodConfig(**cfg)).image)
+
+
+@pytest.mark.parametrize("offset_px", [3.0, 3.5])
+def test_refined_flow_keeps_a_small_row_pattern_that_dis_locks_to_whole_pixels(offset_px: float) -> None:
+    # A shift growing by 1 px down the frame: a vibration's row pattern at the work resolution.
+    # Plain DIS read it 0.89x as steep from 3 px and 1.20x from 3.5 px on these textures.
+    # The estimators are jello's band flows' (what `video` fits a drone's vibration to).
+    import cv2
+
+    from rsfix.data.textures import sample_texture
+    from rsfix.methods.flow.flows import make_dis, refined_dis_flow
+    from rsfix.methods.flow.jello import DIS_PRESET, RESIDUAL_PRESET
+
+    for seed in (1, 2):
+        tex, _ = sample_texture(np.random.default_rng(seed), "train", 240, 320)
+        a = cv2.cvtColor((tex * 255 + 0.5).astype(np.uint8), cv2.COLOR_RGB2GRAY)
+        h, w = a.shape
+        ys, xs = np.mgrid[0:h, 0:w].astype(np.float32)
+        b = cv2.remap(a, xs - (offset_px + ys / h), ys, cv2.INTER_CUBIC, borderMode=cv2.BORDER_REFLECT)
+        f = refined_dis_flow(make_dis(DIS_PRESET), a, b, make_dis(RESIDUAL_PRESET))[16:-16, 16:-16]  # as jello's
+        slope, at_top = np.polyfit(ys[16:-16, 0] / h, np.median(f[..., 0], axis=1), 1)
+        assert abs(slope - 1.0) < 0.05 and abs(at_top - offset_px) < 0.05, (seed, slope, at_top)
+        assert np.abs(np.median(f[..., 1])) < 0.02

@@ -6,6 +6,8 @@
   or on a copy downscaled to ``flow_max_side``, returned as a :class:`PairFlows` (what
   :class:`rsfix.methods.flow.corrector.FlowCorrector` caches, so that consecutive windows
   share a pair's flows);
+- :func:`refined_dis_flow`: DIS with one residual pass, for row patterns that must not lock to
+  whole pixels;
 - :func:`fb_error`: the forward-backward error that marks occlusions and mismatches.
 """
 
@@ -87,6 +89,28 @@ def dis_flow(dis: cv2.DISOpticalFlow, a: np.ndarray, b: np.ndarray) -> np.ndarra
         return dis.calc(a, b, None)
     a, b = (cv2.copyMakeBorder(x, 0, ph, 0, pw, cv2.BORDER_REPLICATE) for x in (a, b))
     return np.ascontiguousarray(dis.calc(a, b, None)[:h, :w])
+
+
+def refined_dis_flow(
+    dis: cv2.DISOpticalFlow, a: np.ndarray, b: np.ndarray, residual: cv2.DISOpticalFlow | None = None
+) -> np.ndarray:
+    """HxWx2 float32 flow (x, y) from HxW uint8 image a to b: DIS, then DIS once more on what it left.
+
+    DIS's sub-pixel estimates lock towards whole pixels: a flow that grows by 1 px down 240
+    rows came out 0.85x as steep from 3 px and 1.12x from 3.5 px (the medium preset at 320
+    columns; sd 0.13 of the slope over offsets and textures), and such row patterns are what
+    a shake's model reads. b is warped back onto a by the first flow (bicubic), DIS measures
+    the small residual, where the locking shrinks only what is left, and the two are composed:
+    the same slopes within 0.93-1.03 (sd 0.03). ``residual``: the estimator of that second pass
+    (None: ``dis``); the "fast" preset gave sd 0.04 at a third of the medium's extra time
+    (+4 ms instead of +12 ms a flow at 320x240, AMD EPYC).
+    """
+    f = dis_flow(dis, a, b)
+    grid = pixel_grid(*a.shape)
+    back = cv2.remap(b, grid + f, None, cv2.INTER_CUBIC, borderMode=cv2.BORDER_REPLICATE)
+    r = dis_flow(dis if residual is None else residual, a, back)
+    # b(p + f(q)) at q = p + r(p) matches a(p): the composed flow is r(p) + f(p + r(p)).
+    return sample(f, grid + r) + r
 
 
 def fb_error(f_ab: np.ndarray, f_ba: np.ndarray, grid: np.ndarray) -> np.ndarray:

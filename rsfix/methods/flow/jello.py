@@ -59,7 +59,7 @@ import numpy as np
 import torch
 from scipy.interpolate import BSpline
 
-from rsfix.methods.flow.flows import dis_flow, make_dis
+from rsfix.methods.flow.flows import dis_flow, make_dis, refined_dis_flow
 from rsfix.methods.flow.geometry import resize_flow
 from rsfix.methods.flow.method import model_grid
 from rsfix.methods.flow.readout import (
@@ -78,6 +78,7 @@ from rsfix.methods.flow.readout import (
 from rsfix.methods.flow.wobble import rotation_extra
 
 WORK_WIDTH = 320  # columns the band observations are computed on (as the readout estimator)
+RESIDUAL_PRESET = "fast"  # DIS preset of the residual pass of the band flows (refined_dis_flow; see pair_bands)
 N_SINES = 4  # sinusoids per axis at most
 MIN_GAIN = 0.8  # candidate frequencies need a frame-to-frame gain 2 |sin(pi f)| of at least this
 SEVERAL_MIN_GAIN = 0.6  # the same, refitting a window that vibrates at several fast frequencies (fit_window)
@@ -123,9 +124,21 @@ def work_grey(frame: np.ndarray, width: int = WORK_WIDTH) -> np.ndarray:
     return cv2.resize(grey, size, interpolation=cv2.INTER_AREA) if size != (w, h) else grey
 
 
-def pair_bands(a: np.ndarray, b: np.ndarray, dis: cv2.DISOpticalFlow, focal: float) -> PairBands:
-    """Band observations of two consecutive [h, w] uint8 work frames (``focal`` in work pixels)."""
-    fwd, back = dis_flow(dis, a, b), dis_flow(dis, b, a)
+def pair_bands(
+    a: np.ndarray, b: np.ndarray, dis: cv2.DISOpticalFlow, focal: float, residual: cv2.DISOpticalFlow | None = None
+) -> PairBands:
+    """Band observations of two consecutive [h, w] uint8 work frames (``focal`` in work pixels).
+
+    The forward flow has a residual pass (:func:`rsfix.methods.flow.flows.refined_dis_flow`,
+    ``residual`` its estimator, None: ``dis``): DIS alone locks a vibration's row pattern
+    towards whole pixels. Measured with the "fast" residual, `video` told the readout
+    (docs/flow-method.md, session 21): +0.08 dB on 16 drone clips and +0.14 on 8 fresh ones
+    (no clip below -0.02), residual -6 %, smooth clips unchanged; +4 ms a pair at 320x240
+    ("medium": +12 ms, +0.11 / +0.16 dB). The readout estimator keeps plain DIS: there its
+    answers moved both ways (24 -> 21 of 52 clips within 0.05).
+    """
+    # The backward flow only checks the forward one (to 1 px): it needs no residual pass.
+    fwd, back = refined_dis_flow(dis, a, b, residual), dis_flow(dis, b, a)
     h = a.shape[0]
     delta, yc, vbar, wt = band_rotations(fwd, back, focal, texture_mask(a))
     # A row's capture time refers to its centre: work row y covers [y, y + 1) of h rows.
@@ -144,7 +157,7 @@ class BandChain:
 
     def __init__(self, fingerprint: Callable[[np.ndarray], bytes], focal_px: float | None = None) -> None:
         self._fingerprint, self._focal_px = fingerprint, focal_px
-        self._dis = make_dis(DIS_PRESET)
+        self._dis, self._residual = make_dis(DIS_PRESET), make_dis(RESIDUAL_PRESET)
         self._prints: list[bytes] = []  # frame i of the chain
         self._pairs: list[PairBands] = []  # pair i: frames i, i + 1
         self._end: np.ndarray | None = None  # work frame of the chain's last frame
@@ -166,7 +179,7 @@ class BandChain:
             grey = work_grey(frames[j], WORK_WIDTH)
             w_full = frames[j].shape[1]
             focal = (self._focal_px or w_full) * grey.shape[1] / w_full
-            self._pairs.append(pair_bands(self._end, grey, self._dis, focal))
+            self._pairs.append(pair_bands(self._end, grey, self._dis, focal, self._residual))
             self._prints.append(prints[j])
             self._end = grey
         drop = max(0, i - PAIRS_BEFORE)
