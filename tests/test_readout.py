@@ -444,3 +444,19 @@ def test_an_interval_holds_every_readout_the_test_does_not_exclude() -> None:
     best, lo, hi, t = profile_interval(costs)
     assert grid[best] == 0.9 and t[5] > 3.0, t
     assert (grid[lo], grid[hi]) == (0.0, 1.0), (lo, hi, t)
+
+
+def test_a_shake_fit_that_only_fits_readouts_near_0_does_not_bound_smooth_motion() -> None:
+    """A realistic turning pan at 0.453 whose tremor the shake fit could only fit at readouts
+    0.01-0.14: too wide a run for a value, and near 0, where a frequency and the next whole one
+    look alike (as runs of aliases bunched there). It used to bound what smooth motion may say
+    and pull the correction to its end, 0.14; its second differences read about 0.50."""
+    from rsfix.data.trajectories import render_clip
+    from rsfix.methods.readout import correction_readout
+
+    frames = list(
+        render_clip(7011, "pan_turn", 32, width=640, height=480, gamma=0.453, textures="val", truth=False)["rs"]
+    )
+    est = estimate_readout(frames)
+    assert est.interval[0] <= 0.453 <= est.interval[1], est
+    assert abs(correction_readout(est, video=True)[0] - 0.453) <= 0.1, est

@@ -67,10 +67,10 @@ Algorithm (``estimate_readout``, ``estimate_from_observations``)
    (``pick``). Where the axes shake at different frequencies the
    aliases are not exact: one that fits better than all others by ``ALIAS_T`` is the value
    (approximate), else the correction takes the largest of the near-ties. Runs that all lie
-   below ``LOW_ALIASES`` are no answer ("cannot tell"): near 0 a frequency and the next whole
-   cycle give nearly the same columns. Nor is a single clearly best alias, or a strong shake's
-   best fit, below it. The grid starts at 0.01: at exactly 0 the model makes no row pattern
-   at all.
+   below ``LOW_ALIASES`` are no answer ("cannot tell", interval 0.01-1.00): near 0 a frequency
+   and the next whole cycle give nearly the same columns. Nor is a single clearly best alias, a
+   strong shake's best fit, or one wide run, below it. The grid starts at 0.01: at exactly 0
+   the model makes no row pattern at all.
 
 5. When the shake fit cannot tell (no shake, an interval wider than ``SHAKE_SETTLES``, or
    aliases), smooth motion gets its turn: :mod:`rsfix.methods.flow.smooth_readout` fits a
@@ -789,6 +789,16 @@ def _from_shake(obs: BandObservations, frame_step: int) -> ReadoutEstimate | Non
         pick = max(near) if max(near) >= LOW_ALIASES else max(values)
         return ReadoutEstimate(None, interval, reason, tuple(values), used, profile, pick=pick)
     if interval[1] - interval[0] > MAX_WIDTH:
+        if interval[1] < LOW_ALIASES:
+            # One wide run wholly below LOW_ALIASES is no answer either, as runs bunched there are
+            # (above): it must not bound what smooth motion may say, nor pull the correction to
+            # its end (measured: a turning pan at 0.453 fitted 0.01-0.14 and was corrected with
+            # 0.14, where its second differences read 0.50, 0.15-0.90; docs/flow-method.md).
+            reason = (
+                f"cannot tell: only readouts below {LOW_ALIASES:.2f} fit the shake, where it "
+                "cannot be told from a faster shake (a pan that starts or stops would tell)"
+            )
+            return ReadoutEstimate(None, (float(grid[0]), 1.0), reason, (), used, profile)
         strong = t.max() >= STRONG_T and float(grid[best]) >= LOW_ALIASES
         if strong and not one_frequency(obs, parts, float(grid[best]), step, scale):
             # A strong shake that rules some readouts out firmly: its best fit is the value, with
