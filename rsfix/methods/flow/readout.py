@@ -766,11 +766,7 @@ def _from_shake(obs: BandObservations, frame_step: int) -> ReadoutEstimate | Non
             # Runs bunched near 0, where a frequency f and f + 1 give nearly the same increment
             # columns and the fit is not to be trusted (measured: walks and a car at 0.56-0.71
             # with "aliases" 0.04 / 0.08 / 0.10 and 0.09 / 0.12; docs/flow-method.md).
-            reason = (
-                f"cannot tell: only readouts below {LOW_ALIASES:.2f} fit the shake ({listed}), where it "
-                "cannot be told from a faster shake (a pan that starts or stops would tell)"
-            )
-            return ReadoutEstimate(None, (float(grid[0]), 1.0), reason, (), used, profile)
+            return _near_zero(f" ({listed})", float(grid[0]), used, profile)
         # Exact aliases of one frequency fit equally well: the slowest shake is taken (the bundled
         # sample). Where the axes shake at several frequencies the aliases are not exact, and one
         # that fits clearly better than the rest is the readout.
@@ -794,11 +790,7 @@ def _from_shake(obs: BandObservations, frame_step: int) -> ReadoutEstimate | Non
             # (above): it must not bound what smooth motion may say, nor pull the correction to
             # its end (measured: a turning pan at 0.453 fitted 0.01-0.14 and was corrected with
             # 0.14, where its second differences read 0.50, 0.15-0.90; docs/flow-method.md).
-            reason = (
-                f"cannot tell: only readouts below {LOW_ALIASES:.2f} fit the shake, where it "
-                "cannot be told from a faster shake (a pan that starts or stops would tell)"
-            )
-            return ReadoutEstimate(None, (float(grid[0]), 1.0), reason, (), used, profile)
+            return _near_zero("", float(grid[0]), used, profile)
         strong = t.max() >= STRONG_T and float(grid[best]) >= LOW_ALIASES
         if strong and not one_frequency(obs, parts, float(grid[best]), step, scale):
             # A strong shake that rules some readouts out firmly: its best fit is the value, with
@@ -820,6 +812,16 @@ def _from_shake(obs: BandObservations, frame_step: int) -> ReadoutEstimate | Non
     value = float(grid[best]) if lo <= best <= hi else float(grid[min(range(lo, hi + 1), key=lambda i: total[i])])
     reason = f"readout {value:.2f} (fits from {interval[0]:.2f} to {interval[1]:.2f})"
     return ReadoutEstimate(value, interval, reason, (), used, profile)
+
+
+def _near_zero(listed: str, lowest: float, used: int, profile: np.ndarray) -> ReadoutEstimate:
+    """The "cannot tell" of a shake fit that fits only readouts below LOW_ALIASES (``listed``:
+    its aliases, worded, or empty), with an interval that bounds nothing (``lowest`` to 1.0)."""
+    reason = (
+        f"cannot tell: only readouts below {LOW_ALIASES:.2f} fit the shake{listed}, where it "
+        "cannot be told from a faster shake (a pan that starts or stops would tell)"
+    )
+    return ReadoutEstimate(None, (lowest, 1.0), reason, (), used, profile)
 
 
 def _from_smooth_motion(obs: BandObservations, frame_step: int, n_pairs: int) -> tuple[ReadoutEstimate, bool]:
