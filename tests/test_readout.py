@@ -46,7 +46,7 @@ def test_recovers_readout_of_a_shaking_camera(gamma: float, freq: float) -> None
 
 def test_steady_pan_cannot_tell() -> None:
     est = estimate_readout(_clip(0.7, Motion(omega=PAN, velocity=(0.01, -0.005, 0.0))))
-    assert est.value is None
+    assert est.value is None and est.pick is None  # the correction takes the fallback
     assert est.reason.startswith("cannot tell")
 
 
@@ -460,3 +460,41 @@ def test_a_shake_fit_that_only_fits_readouts_near_0_does_not_bound_smooth_motion
     est = estimate_readout(frames)
     assert est.interval[0] <= 0.453 <= est.interval[1], est
     assert abs(correction_readout(est, video=True)[0] - 0.453) <= 0.1, est
+
+
+def test_a_forward_drive_expands_the_view_and_a_turning_pan_does_not() -> None:
+    """The forward-drive test of the smooth-motion step: exact second differences of a camera
+    driving forward over points at random depths (they move away from the image centre) and of
+    a pan that slows and turns back over the same points (a rotation moves them alike)."""
+    from rsfix.methods.flow.smooth_readout import DRIVE_EXPANSION_PX, expansion_px
+
+    h, w = 240, 320
+    ys, xs = np.meshgrid(np.arange(10.0, h, 20.0), np.arange(10.0, w, 20.0), indexing="ij")
+    xy = np.stack([xs.ravel(), ys.ravel()], 1)
+    rho = np.random.default_rng(1).uniform(0.5, 1.5, len(xy))  # inverse depth per point
+    away = (xy - np.array([(w - 1) / 2.0, (h - 1) / 2.0])) / 160.0
+
+    def yaw(t: np.ndarray) -> np.ndarray:  # [n, 3] rad: slows, stops, turns back
+        return np.stack([0 * t, -0.04 * 5.0 * np.log(np.cosh((t - 15.0) / 5.0)), 0 * t], 1)
+
+    def driving(t: np.ndarray, t2: np.ndarray) -> np.ndarray:  # 6 px per frame at the edges, for rho 1
+        return (6.0 * rho)[:, None] * away * (t2 - t)[:, None]
+
+    drive = _exact_second_differences(xy, lambda t: np.zeros((len(t), 3)), driving, 0.6, np.random.default_rng(2))
+    pan = _exact_second_differences(xy, yaw, lambda t, t2: np.zeros((len(t), 2)), 0.6, np.random.default_rng(3))
+    assert expansion_px(drive) >= DRIVE_EXPANSION_PX
+    assert abs(expansion_px(pan)) < 1.0
+
+
+def test_a_forward_drive_that_cannot_tell_is_corrected_with_its_best_fit() -> None:
+    """A realistic car clip at 0.498 whose looming leaves every readout fitting: "cannot tell"
+    (so ``rsfix readout --save`` stores nothing), but the correction takes the smooth-motion
+    fit's best readout, 0.525, where the video fallback 0.8 would be 0.3 off."""
+    from rsfix.data.trajectories import render_clip
+    from rsfix.methods.readout import correction_readout
+
+    frames = list(render_clip(22232, "car", 32, width=640, height=480, gamma=0.498, textures="val", truth=False)["rs"])
+    est = estimate_readout(frames)
+    assert est.value is None and est.reason.startswith("cannot tell: driving forward"), est
+    used, source = correction_readout(est, video=True)
+    assert source == "estimate" and used == est.pick and abs(used - 0.498) <= 0.05, est

@@ -108,9 +108,10 @@ def fallback_readout(video: bool) -> float:
 def correction_readout(est: "ReadoutEstimate", video: bool) -> tuple[float, str]:
     """The readout a correction uses for an estimate, and its source (one of :data:`SOURCES`).
 
-    The estimate's value; else, for a shake's aliases, ``est.pick`` ("estimate"): the largest,
-    the slowest shake (a one-frequency shake's aliases each explain the video exactly; where the
-    axes shake at several frequencies, the largest of those that fit about as well as the best);
+    The estimate's value; else ``est.pick`` ("estimate"): of a shake's aliases the largest, the
+    slowest shake (a one-frequency shake's aliases each explain the video exactly), or where the
+    axes shake at several frequencies the largest of those that fit about as well as the best;
+    or a forward drive's best fit where nothing tells its readout; else the largest alias;
     else :func:`fallback_readout` ("fallback"), clamped into the interval the footage still fits.
     Where it fits readouts up to 0.65 only, the fallback would contradict the footage, and the
     interval's end is nearer any truth inside it (the upper end was nearer than 1.0 on all three
@@ -119,8 +120,10 @@ def correction_readout(est: "ReadoutEstimate", video: bool) -> tuple[float, str]
     """
     if est.value is not None:
         return float(est.value), "estimate"
+    if est.pick is not None:
+        return float(est.pick), "estimate"
     if est.alternatives:
-        return float(est.pick if est.pick is not None else max(est.alternatives)), "estimate"
+        return float(max(est.alternatives)), "estimate"
     lo, hi = est.interval
     return float(np.clip(fallback_readout(video), lo, hi)), "fallback"
 
@@ -184,6 +187,12 @@ def resolve_readout(
         notes.append(
             f"readout: {est.reason}; from {basis}; correcting with {value:.2f} ({value * period_ms:.1f} ms), "
             "the slowest shake of those that fit best; set --readout R or NNms if you know it"
+        )
+        return Resolution(value, source, est.interval, camera, tuple(notes))
+    if est.value is None and est.pick is not None:
+        notes.append(
+            f"readout: {est.reason}; from {basis}; correcting with {value:.2f} ({value * period_ms:.1f} ms); "
+            "set --readout R or NNms if you know it"
         )
         return Resolution(value, source, est.interval, camera, tuple(notes))
     if est.value is None:

@@ -87,6 +87,10 @@ Algorithm (``estimate_readout``, ``estimate_from_observations``)
    Their answer is approximate too. With aliases that no smooth value picks, a tracks' value
    more than ``ALIAS_AGREES`` from every alias, with an interval bounded on both sides, is the
    answer (the aliases were tremor's).
+   Where neither can tell and the view expands (a forward drive, ``DRIVE_EXPANSION_PX``), the
+   answer stays "cannot tell", but the second differences' best fit is the ``pick`` a
+   correction uses instead of the fallback: a guess, nearer the truth than the fallback on
+   average on the simulator's cars (:func:`_drive_guess`).
 
 Cost: 32 frames of 640x480 take about 1 s for steps 1-2 on one core (AMD EPYC, 2 cores);
 steps 3-4 about 1.2 s per window of shake (30 pairs); step 5 about 1 s per 30 frames, and the
@@ -104,10 +108,14 @@ import numpy as np
 
 from rsfix.methods.flow.flows import dis_flow, make_dis
 from rsfix.methods.flow.smooth_readout import (
+    DRIVE_EXPANSION_PX,
     SecondDifferences,
+    SmoothEstimate,
     _jacobian,
+    best_fit,
     consistent,
     estimate_smooth,
+    expansion_px,
     frame_cells,
     t_stats,
 )
@@ -179,9 +187,10 @@ class ReadoutEstimate:
             or :mod:`rsfix.methods.flow.track_readout`), or from a shake whose best fit stands out of
             a wide run of readouts (``STRONG_T``) or of its aliases (``ALIAS_T``); its interval is
             wider than a clear shake gives.
-        pick: where ``value`` is None and there are ``alternatives``, the one a correction uses:
-            the largest (the slowest shake); where the axes shake at several frequencies, the
-            largest of those that fit within ``ALIAS_T`` of the best.
+        pick: where ``value`` is None, what a correction uses instead of the fallback, if anything:
+            of ``alternatives``, the largest (the slowest shake), or where the axes shake at several
+            frequencies the largest of those that fit within ``ALIAS_T`` of the best; without
+            alternatives, a forward drive's best fit (a guess, :func:`_drive_guess`).
     """
 
     value: float | None
@@ -679,6 +688,8 @@ def estimate_from_observations(obs: BandObservations, frame_step: int = 1) -> Re
     # Without aliases it must agree with what the shake fit left open.
     smooth, tracked = _from_smooth_motion(obs, frame_step, est.n_pairs)
     if smooth.value is None:
+        if smooth.pick is not None and not est.alternatives and est.interval[0] <= smooth.pick <= est.interval[1]:
+            return replace(est, reason=smooth.reason, pick=smooth.pick)  # a forward drive's guess
         return est
     if est.alternatives:
         # The alias that smooth motion also fits (in its interval, near its value), if exactly
@@ -828,9 +839,10 @@ def _from_smooth_motion(obs: BandObservations, frame_step: int, n_pairs: int) ->
     """The estimate from smooth motion, worded for users: second differences
     (:mod:`rsfix.methods.flow.smooth_readout`) first, point tracks
     (:mod:`rsfix.methods.flow.track_readout`) where they cannot tell; and whether the tracks
-    gave it."""
-    smooth = estimate_smooth(obs.second, frame_step) if obs.second is not None else None
-    how, tracked = "how smooth motion changes", False
+    gave it. Where neither can tell on a forward drive, the second differences' best fit is the
+    ``pick`` a correction uses (:func:`_drive_guess`)."""
+    second = estimate_smooth(obs.second, frame_step) if obs.second is not None else None
+    smooth, how, tracked = second, "how smooth motion changes", False
     if smooth is not None and smooth.value is None and smooth.frames > 0 and obs.tracks is not None:
         # Second differences were right more often when they answered; tracks answer more often
         # (docs/flow-method.md "From point tracks"). Only where the second differences show an
@@ -839,14 +851,23 @@ def _from_smooth_motion(obs: BandObservations, frame_step: int, n_pairs: int) ->
         # 0.35, 0.20-0.60, on the global-shutter mandelbrot zoom of the cost benchmark).
         smooth, how, tracked = estimate_tracks(obs.tracks, frame_step), "points tracked through smooth motion", True
     if smooth is None or smooth.value is None:
-        return ReadoutEstimate(
-            None,
-            (0.0, 1.0),
-            "cannot tell: the camera moves smoothly and steadily (no shake, and an acceleration that "
-            "does not change); film a pan that starts, slows and stops, or handheld motion",
-            n_pairs=n_pairs,
-            profile=smooth.profile if smooth is not None else np.zeros((0, 2)),
-        ), tracked
+        guess = _drive_guess(obs.second, second)
+        if guess is None or second is None:
+            return ReadoutEstimate(
+                None,
+                (0.0, 1.0),
+                "cannot tell: the camera moves smoothly and steadily (no shake, and an acceleration that "
+                "does not change); film a pan that starts, slows and stops, or handheld motion",
+                n_pairs=n_pairs,
+                profile=smooth.profile if smooth is not None else np.zeros((0, 2)),
+            ), tracked
+        value, (lo, hi) = guess
+        reason = (
+            f"cannot tell: driving forward, the view's looming hides the readout (readouts from {lo:.2f} to "
+            f"{hi:.2f} fit); a correction takes the best fit, {value:.2f}, a guess; film a pan that starts, "
+            "slows and stops to measure it"
+        )
+        return ReadoutEstimate(None, (0.0, 1.0), reason, n_pairs=n_pairs, profile=second.profile, pick=value), tracked
     lo, hi = smooth.interval
     reason = (
         f"readout about {smooth.value:.2f}, approximate (fits from {lo:.2f} to {hi:.2f}; read from {how} "
@@ -854,6 +875,24 @@ def _from_smooth_motion(obs: BandObservations, frame_step: int, n_pairs: int) ->
     )
     est = ReadoutEstimate(smooth.value, smooth.interval, reason, (), n_pairs, smooth.profile, approximate=True)
     return est, tracked
+
+
+def _drive_guess(
+    sd: SecondDifferences | None, second: SmoothEstimate | None
+) -> tuple[float, tuple[float, float]] | None:
+    """A forward drive's best guess where nothing tells its readout: the best fit of the second
+    differences (``second``, which said "cannot tell" but passed its signal gate) and the
+    readouts they fit, where the view expands by at least ``DRIVE_EXPANSION_PX``; else None.
+
+    A car's looming leaves its smooth-motion profile flat (docs/flow-method.md, "A forward
+    drive's best fit"), but its best fit is still nearer the truth than the video fallback on
+    average (measured on 38 simulated cars: 17 could not tell; there the best fit was 0.095 off
+    on average against 0.149 for 0.8, nearer on 12 of the 17). It is a guess, never a value:
+    ``rsfix readout`` says "cannot tell" and ``--save`` stores nothing.
+    """
+    if sd is None or second is None or second.frames == 0 or expansion_px(sd) < DRIVE_EXPANSION_PX:
+        return None
+    return best_fit(second)
 
 
 def _runs(ok: np.ndarray) -> list[tuple[int, int]]:

@@ -92,6 +92,10 @@ MIN_FRAMES = 8  # second differences a run needs to be fitted
 WINDOW_FRAMES = 32  # centre frames per separately fitted window
 MIN_SIGNAL = 3.0  # median |second difference| over the fit's noise scale below which nothing is told
 LOOM_BLOCK_PX = 40  # work pixels per side of the blocks with their own looming terms (frame_cells' cells at 4 px)
+# View expansion (expansion_px, work px per frame at 320 columns) from which the camera counts as driving forward.
+# Measured on the simulator: cars 5.2-21.8 on 37 of 38 clips (one 2.4); walks 0.2-2.1, pans -2.0-3.3, steady
+# pans -3.0-1.2.
+DRIVE_EXPANSION_PX = 4.0
 
 
 @dataclass
@@ -411,6 +415,36 @@ def estimate_smooth(sd: SecondDifferences, frame_step: int = 1) -> SmoothEstimat
     return decide(grid, best_i, lo, hi, t, costs.shape[1])
 
 
+def expansion_px(sd: SecondDifferences) -> float:
+    """How fast the view expands, work pixels per frame: per centre frame, an affine fit to its
+    cells' image velocity (fwd - back) / 2, whose divergence times half the width is the outward
+    speed at the left and right edges; the median over frames with at least 6 cells (0 if none).
+
+    A forward drive expands the view (a road point moves away from the centre as the camera
+    nears it); a rotation moves every point alike, to first order, and does not.
+    """
+    centre = np.array([(sd.width - 1) / 2.0, (sd.height - 1) / 2.0])
+    rates = []
+    for k in np.unique(sd.frame):
+        at = sd.frame == k
+        if at.sum() < 6:
+            continue
+        design = np.concatenate([np.ones((int(at.sum()), 1)), sd.xy[at] - centre], 1)
+        coef = np.linalg.lstsq(design, (sd.fwd[at] - sd.back[at]) / 2.0, rcond=None)[0]  # [3, 2]
+        rates.append((coef[1, 0] + coef[2, 1]) * sd.width / 2.0)
+    return float(np.median(rates)) if rates else 0.0
+
+
+def best_fit(est: SmoothEstimate) -> tuple[float, tuple[float, float]] | None:
+    """The best candidate of an estimate's profile and the hull of those the paired test does
+    not exclude (t < T_CRIT), whether or not the estimate told a value; None without a profile."""
+    if len(est.profile) == 0:
+        return None
+    grid, t = est.profile[:, 0], est.profile[:, 1]
+    kept = grid[t < T_CRIT]
+    return round(float(grid[int(np.argmin(t))]), 4), (float(kept.min()), float(kept.max()))
+
+
 def profile_interval(costs: np.ndarray) -> tuple[int, int, int, np.ndarray]:
     """(best, lo, hi, t) of candidate costs [G, F] (one row per readout, ascending): the best
     candidate, the first and last candidates that the paired test does not exclude (all of them,
@@ -439,4 +473,13 @@ def decide(grid: np.ndarray, best: int, lo: int, hi: int, t: np.ndarray, frames:
     return SmoothEstimate(round(float(grid[best]), 4), interval, frames, profile)
 
 
-__all__ = ["SecondDifferences", "SmoothEstimate", "decide", "estimate_smooth", "frame_cells", "profile_interval"]
+__all__ = [
+    "SecondDifferences",
+    "SmoothEstimate",
+    "best_fit",
+    "decide",
+    "estimate_smooth",
+    "expansion_px",
+    "frame_cells",
+    "profile_interval",
+]
