@@ -183,16 +183,12 @@ def resolve_readout(
     video = len(frames) > 2 if video is None else video
     prior = fallback_readout(video)
     value, source = correction_readout(est, video)
-    if est.value is None and est.alternatives:
+    if est.value is None and (est.alternatives or est.pick is not None):
+        # Aliases (their pick, or the largest), or a forward drive's guess (its reason says so).
+        which = ", the slowest shake of those that fit best" if est.alternatives else ""
         notes.append(
-            f"readout: {est.reason}; from {basis}; correcting with {value:.2f} ({value * period_ms:.1f} ms), "
-            "the slowest shake of those that fit best; set --readout R or NNms if you know it"
-        )
-        return Resolution(value, source, est.interval, camera, tuple(notes))
-    if est.value is None and est.pick is not None:
-        notes.append(
-            f"readout: {est.reason}; from {basis}; correcting with {value:.2f} ({value * period_ms:.1f} ms); "
-            "set --readout R or NNms if you know it"
+            f"readout: {est.reason}; from {basis}; correcting with {value:.2f} ({value * period_ms:.1f} ms)"
+            f"{which}; set --readout R or NNms if you know it"
         )
         return Resolution(value, source, est.interval, camera, tuple(notes))
     if est.value is None:
